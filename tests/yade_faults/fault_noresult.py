@@ -1,0 +1,2 @@
+from yade import O
+O.run(10, True)

@@ -1,0 +1,22 @@
+"""Fidelity tiers: the one place that says what `smoke`, `quick` and `paper` change, per scene.
+
+smoke : seconds, for tests (few seeds, coarse clumps, soft contacts, short runs);
+quick : minutes, for the demo;
+paper : the papers' full geometry and seed model (hours).
+Values here override a scene's defaults; explicitly given parameters override the tier.
+The benchmark (`make bench`) reports how far each tier's answer is from `paper`.
+"""
+
+TIERS = ('smoke', 'quick', 'paper')
+
+_VALUES = {
+    'drop_pile': {
+        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01},
+        'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.03},
+        'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0},
+    },
+}
+
+
+def tier_values(scene, tier):
+    return dict(_VALUES.get(scene, {}).get(tier, {}))

@@ -1,0 +1,139 @@
+"""Parameters of every scene: names, defaults, units, accepted ranges (stdlib only).
+
+The one place where scene inputs are defined and checked. Both sides use it: the analysis layer
+(``seeddem.runner`` validates before YADE starts) and the scene scripts (``sceneio.read_params``).
+Precedence of values: explicitly given > fidelity tier (``fidelity.py``) > scene default.
+"""
+import difflib
+import math
+
+import fidelity
+
+
+class ParamError(ValueError):
+    """One-line message naming the field and the accepted range."""
+
+    def __init__(self, field, message):
+        self.field = field
+        super().__init__('%s: %s' % (field, message))
+
+
+class Param:
+    def __init__(self, default, lo=None, hi=None, kind=float, choices=None, lo_open=False,
+                 hi_open=False, unit='', doc='', hint=''):
+        self.default, self.lo, self.hi, self.kind = default, lo, hi, kind
+        self.choices, self.lo_open, self.hi_open = choices, lo_open, hi_open
+        self.unit, self.doc, self.hint = unit, doc, hint
+
+    def range_text(self):
+        if self.choices:
+            return 'one of %s' % ', '.join(repr(c) for c in self.choices)
+        lo = '-inf' if self.lo is None else repr(self.lo)
+        hi = 'inf' if self.hi is None else repr(self.hi)
+        kind = 'an integer' if self.kind is int else 'a number'
+        unit = (' ' + self.unit) if self.unit else ''
+        return '%s in %s%s, %s%s%s' % (kind, '(' if self.lo_open else '[', lo, hi,
+                                       ')' if self.hi_open else ']', unit)
+
+    def check(self, name, v):
+        if self.choices is not None:
+            if v not in self.choices:
+                raise ParamError(name, 'must be %s, got %r' % (self.range_text(), v))
+            return v
+        if self.kind is str:
+            if not isinstance(v, str):
+                raise ParamError(name, 'must be a string, got %r' % (v,))
+            return v
+        if self.kind is bool:
+            if v not in (True, False, 0, 1):
+                raise ParamError(name, 'must be true or false, got %r' % (v,))
+            return bool(v)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or \
+                (isinstance(v, float) and not math.isfinite(v)) or \
+                (self.kind is int and v != int(v)):
+            raise ParamError(name, 'must be %s, got %r' % (self.range_text(), v))
+        v = self.kind(v)
+        bad = (self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo))) or \
+              (self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)))
+        if bad:
+            raise ParamError(name, 'must be %s, got %r%s' % (self.range_text(), v,
+                                                            ('; ' + self.hint) if self.hint else ''))
+        return v
+
+
+LAWS = ('hertz_mindlin', 'linear')
+WALL_MATERIALS = ('steel', 'aluminium', 'plexiglass', 'plastic', 'brush')
+
+# Parameters every scene has.
+COMMON = {
+    'fidelity': Param('smoke', choices=tuple(fidelity.TIERS), doc='fidelity tier (fidelity.py)'),
+    'seed': Param(1, 0, 2**31 - 1, kind=int, doc='random seed of the fill / orientations'),
+    'output': Param('', kind=str, doc='result JSON path (default results/<scene>/<description>.json)'),
+    'description': Param('', kind=str, doc='run name (yade-batch sets it)'),
+    'vtk_dir': Param('', kind=str, doc='write VTK files for ParaView here (empty: none)'),
+    'max_wall_s': Param(0.0, 0, None, unit='s', doc='stop and fail after this wall time (0: no limit)'),
+}
+
+# Contact model (see contact_laws.py for what each value does in YADE).
+_MOD_HINT = 'moduli are in Pa (a value in MPa must be multiplied by 1e6)'
+CONTACT = {
+    'law': Param('hertz_mindlin', choices=LAWS, doc='contact law'),
+    'wall_material': Param('steel', choices=WALL_MATERIALS, doc='material of plate and walls'),
+    'density_seed': Param(1083.0, 0, 1e4, lo_open=True, unit='kg/m3', doc='seed density (paper 2)'),
+    'poisson_seed': Param(0.375, 0, 0.5, hi_open=True, doc='seed Poisson ratio (paper 1 A)'),
+    'shear_modulus_seed': Param(3.75e8, 1e5, 1e11, unit='Pa', hint=_MOD_HINT,
+                                doc='seed shear modulus (paper 1 B; Table 1 mid-level)'),
+    'modulus_scale': Param(1.0, 0, 1, lo_open=True,
+                           doc='stiffness softening: every modulus/stiffness is multiplied by this'),
+    'e_seed_seed': Param(0.60, 0, 1, lo_open=True, doc='restitution seed-seed (paper 1 C)'),
+    'mus_seed_seed': Param(0.30, 0, 2, doc='static friction seed-seed (paper 1 D)'),
+    'mur_seed_seed': Param(0.010, 0, 1, doc='rolling friction seed-seed (paper 1 E)'),
+    'e_seed_wall': Param(0.50, 0, 1, lo_open=True, doc='restitution seed-wall (paper 1 F)'),
+    'mus_seed_wall': Param(0.56, 0, 2, doc='static friction seed-wall (paper 1 G)'),
+    'mur_seed_wall': Param(0.020, 0, 1, doc='rolling friction seed-wall (paper 1 H)'),
+}
+
+SCENES = {
+    # one clump per template: mass and inertia as YADE holds them (seed model test).
+    'clump_props': dict(COMMON, **{
+        'templates': Param('geometry/templates/paper1_fit8.json', kind=str,
+                           doc='comma-separated template paths'),
+        'density_seed': CONTACT['density_seed'],
+    }),
+    # 50 clumps dropped on a plate: the clump library's smoke scene (issue: seed model).
+    'drop_pile': dict(COMMON, **CONTACT, **{
+        'template': Param('geometry/templates/paper1_fit8.json', kind=str, doc='clump template JSON'),
+        'n_seeds': Param(50, 1, 100000, kind=int, doc='number of seed clumps'),
+        'size_sd': Param(0.0, 0, 0.3, doc='relative standard deviation of the seed size scale'),
+        'plate_size': Param(0.10, 0.01, 10, unit='m', doc='side of the square plate'),
+        'dt_factor': Param(0.5, 0, 10, lo_open=True, doc='time step as a multiple of PWaveTimeStep'),
+        'rest_speed': Param(1e-3, 0, None, lo_open=True, unit='m/s', doc='rest when max speed below'),
+        'max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='simulated time limit'),
+    }),
+}
+
+
+def _spec(scene):
+    if scene not in SCENES:
+        raise ParamError('scene', 'must be one of %s, got %r' % (', '.join(sorted(SCENES)), scene))
+    return SCENES[scene]
+
+
+def defaults(scene):
+    return {k: p.default for k, p in _spec(scene).items()}
+
+
+def validate(scene, given):
+    """Merge defaults < fidelity tier < given and check every value; return the full dict."""
+    spec = _spec(scene)
+    for k in given:
+        if k not in spec:
+            close = difflib.get_close_matches(k, list(spec), n=1)
+            raise ParamError(k, 'unknown parameter of scene %r%s' % (
+                scene, (" (did you mean '%s'?)" % close[0]) if close else ''))
+    tier = given.get('fidelity', spec['fidelity'].default)
+    spec['fidelity'].check('fidelity', tier)
+    merged = defaults(scene)
+    merged.update(fidelity.tier_values(scene, tier))
+    merged.update(given)
+    return {k: spec[k].check(k, v) for k, v in merged.items()}
