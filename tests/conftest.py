@@ -1,4 +1,3 @@
-import shutil
 import sys
 from pathlib import Path
 
@@ -7,4 +6,6 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-requires_yade = pytest.mark.skipif(shutil.which("yade") is None, reason="YADE is not installed (run make setup)")
+# Tests that drive real YADE. They are not skipped when YADE is missing (`make test` installs it):
+# a missing simulator must fail the suite, not hide it. `make test-fast` deselects them.
+requires_yade = pytest.mark.yade
