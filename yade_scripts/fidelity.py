@@ -10,6 +10,16 @@ The benchmark (`make bench`) reports how far each tier's answer is from `paper`.
 TIERS = ('smoke', 'quick', 'paper')
 
 _VALUES = {
+    # what each tier of the cone lift changes: seed count (fill height), clump template, stiffness
+    # softening, lift speed. Justified by the fidelity benchmark (BENCHMARKS.md).
+    'cylinder_lift': {
+        'smoke': {'n_seeds': 250, 'template': 'geometry/templates/paper1_fit4.json',
+                  'modulus_scale': 0.01, 'lift_speed': 0.05},
+        'quick': {'n_seeds': 1000, 'template': 'geometry/templates/paper1_fit4.json',
+                  'modulus_scale': 0.01, 'lift_speed': 0.05},
+        'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
+                  'modulus_scale': 0.1, 'lift_speed': 0.02},
+    },
     'drop_pile': {
         'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01},
         'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.03},

@@ -93,7 +93,32 @@ CONTACT = {
     'mur_seed_wall': Param(0.020, 0, 1, doc='rolling friction seed-wall (paper 1 H)'),
 }
 
+LIFT = {
+    'template': Param('geometry/templates/paper1_fit8.json', kind=str, doc='clump template JSON'),
+    'n_seeds': Param(1000, 10, 20000, kind=int, doc='seeds put in the cone (paper tier: to the brim)'),
+    'size_sd': Param(0.0, 0, 0.3, doc='relative standard deviation of the seed size scale'),
+    'lift_speed': Param(0.02, 0, 1, lo_open=True, unit='m/s', doc='cone lift speed (paper 1: 0.02)'),
+    'cone_bottom_diameter': Param(0.030, 0.005, 0.5, unit='m', doc='small opening, at the plate'),
+    'cone_top_diameter': Param(0.080, 0.005, 0.5, unit='m', doc='big opening'),
+    'cone_height': Param(0.120, 0.01, 1, unit='m', doc='cone height'),
+    'cone_ring_height': Param(0.010, 0.001, 1, unit='m', doc='the cone is built of rings this tall'),
+    'cone_segments': Param(48, 8, 360, kind=int, doc='facets around the cone'),
+    'plate_size': Param(0.300, 0.05, 5, unit='m', doc='side of the square steel plate'),
+    'dt_factor': Param(2.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
+    'rest_speed': Param(1e-3, 0, None, lo_open=True, unit='m/s',
+                        doc='static when the rms seed speed is below this'),
+    'explode_speed': Param(5.0, 0, None, lo_open=True, unit='m/s', doc='fail as exploded above'),
+    'check_interval': Param(0.01, 0, 1, lo_open=True, unit='s', doc='simulated time between checks'),
+    'fill_min_time': Param(0.1, 0, None, unit='s', doc='settling: at least this long'),
+    'fill_max_time': Param(1.5, 0, None, lo_open=True, unit='s', doc='settling: fail after'),
+    'max_lift': Param(0.15, 0, 1, lo_open=True, unit='m', doc='jammed if seeds remain after this rise'),
+    'rest_min_time': Param(0.1, 0, None, unit='s', doc='after the lift: at least this long'),
+    'rest_max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='after the lift: fail after'),
+}
+
 SCENES = {
+    # the bottomless conical-cylinder lift of paper 1 (repose angle).
+    'cylinder_lift': dict(COMMON, **CONTACT, **LIFT),
     # one clump per template: mass and inertia as YADE holds them (seed model test).
     'clump_props': dict(COMMON, **{
         'templates': Param('geometry/templates/paper1_fit8.json', kind=str,

@@ -126,6 +126,18 @@ def write_result(P, result):
     return out
 
 
+_last_progress = [0.0]
+
+
+def progress(text, every_s=5.0):
+    """A progress line on stdout (kept in the run log), at most every ``every_s`` seconds."""
+    now = time.time()
+    if now - _last_progress[0] >= every_s:
+        _last_progress[0] = now
+        sys.stdout.write('[%6.0f s] %s\n' % (now - _T0, text))
+        sys.stdout.flush()
+
+
 def fail(P, reason, **extra):
     """Record a failed run and exit with status 3."""
     out = dict(_metadata(P))

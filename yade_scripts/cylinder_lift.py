@@ -1,0 +1,232 @@
+"""Bottomless conical-cylinder lift: the repose-angle test of paper 1.
+
+A stainless-steel frustum (small opening at the bottom) stands on a 300 x 300 mm plate; it is filled
+statically with seed clumps that settle under gravity; then it is lifted vertically at `lift_speed`
+until every seed has left it; the pile is run to rest (kinetic-energy criterion) and measured with
+both repose-angle estimators (repose_angle.py).
+Run: yade -n -x cylinder_lift.py params.json
+"""
+import sys, os, math, time
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+from sceneio import read_params, write_result, fail, progress
+P = read_params('cylinder_lift')
+
+import numpy as np
+from yade import O, Vector3, utils, geom, TranslationEngine, Sphere, export
+import contact_laws, seedclumps, repose_angle
+
+rng = np.random.default_rng(P['seed'])
+try:
+    T = seedclumps.load_template(P['template'])
+except seedclumps.TemplateError as e:
+    fail(P, str(e))
+C = contact_laws.build(P)
+
+R_BOT, R_TOP, H = P['cone_bottom_diameter'] / 2, P['cone_top_diameter'] / 2, P['cone_height']
+
+
+def cone_radius(z):
+    return R_BOT + (R_TOP - R_BOT) * min(max(z, 0.0), H) / H
+
+
+# The frustum as stacked rings: one 120 mm tall facet has an AABB overlapping hundreds of seeds
+# (YADE_NOTES §8: 3x slower per step); rings keep the surface identical with small AABBs.
+cone_ids = []
+n_rings = max(1, int(round(H / P['cone_ring_height'])))
+for k in range(n_rings):
+    zb, zt = k * H / n_rings, (k + 1) * H / n_rings
+    cone_ids += O.bodies.append(geom.facetCone(
+        center=(0, 0, 0.5 * (zb + zt)), radiusTop=cone_radius(zt), radiusBottom=cone_radius(zb),
+        height=zt - zb, segmentsNumber=P['cone_segments'], wallMask=4, material=C.wall_mat,
+        color=(0.7, 0.7, 0.7), wire=True))
+hp = P['plate_size'] / 2
+plate_ids = O.bodies.append([
+    utils.facet([(-hp, -hp, 0), (hp, -hp, 0), (hp, hp, 0)], material=C.wall_mat),
+    utils.facet([(-hp, -hp, 0), (hp, hp, 0), (-hp, hp, 0)], material=C.wall_mat)])
+
+# --- static fill: seeds on a jittered lattice inside the frustum (and a temporary cylinder above it
+# when the requested seeds do not fit loosely in the cone), random orientations, settled by gravity.
+sph = T['_spheres']
+reach = float(np.max(np.linalg.norm(sph[:, :3], axis=1) + sph[:, 3]))
+scale_max = 1 + 3 * P['size_sd']
+pitch = 2 * reach * scale_max * 1.02
+n_want = P['n_seeds']
+positions = []
+z = reach * scale_max + 1e-4
+while len(positions) < n_want:
+    r_allow = (cone_radius(z - reach) if z - reach < H else R_TOP) - reach * scale_max - 2e-4
+    g = np.arange(-r_allow, r_allow + 1e-12, pitch)
+    layer = [(x, y) for x in g for y in g if x * x + y * y <= r_allow * r_allow]
+    rng.shuffle(layer)
+    for x, y in layer[:n_want - len(positions)]:
+        j = rng.uniform(-0.01, 0.01, 3) * pitch
+        positions.append((x + j[0], y + j[1], z + j[2]))
+    z += pitch
+extension_ids = []
+top_needed = z
+if top_needed > H:   # a temporary straight cylinder on the brim holds the loose fill while it settles
+    ext_h = top_needed - H + pitch
+    extension_ids = O.bodies.append(geom.facetCylinder(
+        center=(0, 0, H + ext_h / 2), radius=R_TOP, height=ext_h, segmentsNumber=P['cone_segments'],
+        wallMask=4, material=C.wall_mat, wire=True))
+cids = []
+for pos in positions:
+    s = max(0.5, 1 + P['size_sd'] * rng.standard_normal()) if P['size_sd'] > 0 else 1.0
+    cid = seedclumps.add_seed(T, Vector3(*pos), seedclumps.random_orientation(rng), C.seed_mat,
+                              scale=s, density=P['density_seed'])
+    C.prepare_clump(cid)
+    cids.append(cid)
+mass_in = float(sum(O.bodies[c].state.mass for c in cids))
+
+lift = TranslationEngine(ids=list(cone_ids), translationAxis=(0, 0, 1), velocity=P['lift_speed'],
+                         label='lift', dead=True)
+O.engines = C.engines(kinematic=[lift], gravity=(0, 0, -9.81))
+O.dt = C.time_step(P['dt_factor'])
+O.trackEnergy = True
+if P['vtk_dir']:
+    from yade import VTKRecorder
+    os.makedirs(P['vtk_dir'], exist_ok=True)
+    O.engines = O.engines + [VTKRecorder(fileName=os.path.join(P['vtk_dir'], 'lift-'),
+                                         recorders=['spheres', 'facets', 'velocity', 'clumpId'],
+                                         iterPeriod=max(1, int(0.05 / O.dt)))]
+
+m_seed = mass_in / len(cids)
+# "static": rms clump speed below rest_speed (YADE_NOTES §8: max speed is dominated by rattlers)
+ke_static = 0.5 * m_seed * P['rest_speed'] ** 2
+t_wall0 = time.time()
+trace = []          # t, phase, ke_per_seed, vmax, rise, n_contacts, O.energy terms
+lost = set()
+
+
+def step_state(phase):
+    v2, vmax = 0.0, 0.0
+    out = []
+    for c in cids:
+        if c in lost:
+            continue
+        s = O.bodies[c].state
+        p = s.pos
+        if abs(p[0]) > hp or abs(p[1]) > hp or p[2] < -0.02:   # left the plate or the domain
+            out.append(c)
+            continue
+        v = s.vel.norm()
+        v2 += s.mass * v * v
+        vmax = max(vmax, v)
+    for c in out:
+        lost.add(c)
+        O.bodies.erase(c, True)
+    n = len(cids) - len(lost)
+    ke = 0.5 * v2 / max(1, n)
+    rise = O.bodies[cone_ids[0]].state.displ()[2] if phase != 'fill' else 0.0
+    trace.append([O.time, phase, ke, vmax, rise, len(O.interactions),
+                  {k: float(e) for k, e in O.energy.items()}])
+    if not (math.isfinite(ke) and math.isfinite(vmax)):
+        fail(P, 'nan: non-finite velocities at t=%.4f s (%s)' % (O.time, phase), trace=trace[-20:])
+    if vmax > P['explode_speed']:
+        fail(P, 'explosion: a seed reached %.2f m/s at t=%.4f s (%s); time step too large?'
+             % (vmax, O.time, phase), trace=trace[-20:])
+    if P['max_wall_s'] and time.time() - t_wall0 > P['max_wall_s']:
+        fail(P, 'timeout: wall time above max_wall_s=%g s in %s' % (P['max_wall_s'], phase))
+    return ke, vmax
+
+
+def seeds_in_cone():
+    """Seeds whose centre is inside the (lifted) frustum."""
+    zc = O.bodies[cone_ids[0]].state.displ()[2] if cone_ids else 0.0
+    n = 0
+    for c in cids:
+        if c in lost:
+            continue
+        p = O.bodies[c].state.pos
+        zl = p[2] - zc
+        if 0 <= zl <= H and math.hypot(p[0], p[1]) < cone_radius(zl):
+            n += 1
+    return n
+
+
+def run_phase(phase, t_min, t_max, done):
+    chunk = max(1, int(round(P['check_interval'] / O.dt)))
+    t0 = O.time
+    while True:
+        O.run(chunk, True)
+        ke, vmax = step_state(phase)
+        progress('%s t=%.3f s ke/seed=%.2e J vmax=%.3f m/s' % (phase, O.time, ke, vmax))
+        if O.time - t0 >= t_min and done(ke, vmax):
+            return 'criterion'
+        if O.time - t0 >= t_max:
+            return 'time_limit'
+
+
+t_phase = {}
+tw = time.time()
+fill_end = run_phase('fill', P['fill_min_time'], P['fill_max_time'], lambda ke, v: ke < ke_static)
+t_phase['fill'] = {'sim_s': O.time, 'wall_s': time.time() - tw, 'end': fill_end}
+if fill_end != 'criterion':
+    fail(P, 'fill not static: kinetic energy per seed %.2e J above %.2e J after %.2f s'
+         % (trace[-1][2], ke_static, O.time), trace=trace)
+# strike off seeds above the brim (cone filled to the brim), then remove the temporary cylinder
+if extension_ids:
+    for c in cids:
+        if c not in lost and O.bodies[c].state.pos[2] > H:
+            lost.add(c)            # not lost: never part of the test; subtract from the mass put in
+            mass_in -= O.bodies[c].state.mass
+            O.bodies.erase(c, True)
+    struck = len(lost)
+    lost = set()
+    cids = [c for c in cids if O.bodies[c] is not None]
+    for i in extension_ids:
+        O.bodies.erase(i)
+else:
+    struck = 0
+fill_height = max(O.bodies[c].state.pos[2] for c in cids) + reach
+n_fill = len(cids)
+
+# --- lift until every seed has left the cone (or the cone has risen to max_lift: jammed)
+tw = time.time()
+t_lift0 = O.time
+lift.dead = False
+lift_end = run_phase('lift', 0.0, P['max_lift'] / P['lift_speed'],
+                     lambda ke, v: O.bodies[cone_ids[0]].state.displ()[2] > 2 * reach and seeds_in_cone() == 0)
+lift.dead = True
+n_jammed = seeds_in_cone()
+t_phase['lift'] = {'sim_s': O.time - t_lift0, 'wall_s': time.time() - tw, 'end': lift_end,
+                   'rise_m': O.bodies[cone_ids[0]].state.displ()[2]}
+if n_jammed:
+    fail(P, 'jammed: %d of %d seeds still in the cone after a %.0f mm rise'
+         % (n_jammed, n_fill, 1e3 * t_phase['lift']['rise_m']), trace=trace)
+for i in cone_ids:             # out of the way: the pile must not touch it again
+    O.bodies.erase(i)
+
+# --- pile to rest
+tw = time.time()
+t_rest0 = O.time
+rest_end = run_phase('rest', P['rest_min_time'], P['rest_max_time'], lambda ke, v: ke < ke_static)
+t_phase['rest'] = {'sim_s': O.time - t_rest0, 'wall_s': time.time() - tw, 'end': rest_end}
+if rest_end != 'criterion':
+    fail(P, 'pile not static: kinetic energy per seed %.2e J above %.2e J after %.2f s of rest'
+         % (trace[-1][2], ke_static, O.time - t_rest0), trace=trace)
+
+live = [c for c in cids if c not in lost]
+S = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius, b.clumpId]
+              for b in O.bodies if b is not None and isinstance(b.shape, Sphere) and b.clumpId in set(live)])
+pile_csv = os.path.splitext(P['output'])[0] + '_pile.csv'
+tmp = pile_csv + '.tmp'
+np.savetxt(tmp, S, delimiter=',', header='x,y,z,r,clump', comments='', fmt=['%.7e'] * 4 + ['%d'])
+os.replace(tmp, pile_csv)
+try:
+    M = repose_angle.measure_pile(S[:, :4])
+except ValueError as e:
+    fail(P, 'measurement: %s' % e)
+
+mass_pile = float(sum(O.bodies[c].state.mass for c in live))
+res = dict(M)
+res.update({
+    'seed_mass_in_g': 1e3 * mass_in, 'mass_in_pile_g': 1e3 * mass_pile,
+    'mass_lost_g': 1e3 * (mass_in - mass_pile), 'n_seeds_in': n_fill, 'n_seeds_lost': len(lost),
+    'n_struck_off': struck, 'fill_height_m': fill_height, 'n_jammed': n_jammed,
+    'phases': t_phase, 'template': T['name'], 'n_spheres_per_seed': int(len(sph)),
+    'contact_law': C.describe(), 'pile_csv': pile_csv,
+    'energy_trace': [[t, ph, ke, vm, rise, ni, en] for t, ph, ke, vm, rise, ni, en in trace],
+    'ke_static_per_seed_J': ke_static,
+})
+write_result(P, res)
