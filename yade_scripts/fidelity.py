@@ -25,6 +25,22 @@ _VALUES = {
         'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.03},
         'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0},
     },
+    # single-seed contact-law tests (tests/test_contact_laws_yade.py runs smoke)
+    'single_drop': {
+        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01, 'n_orientations': 6},
+        'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01, 'n_orientations': 16},
+        'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0, 'n_orientations': 32},
+    },
+    'single_incline': {
+        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.001},
+        'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01},
+        'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0},
+    },
+    'single_roll': {
+        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01},
+        'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01},
+        'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0},
+    },
 }
 
 

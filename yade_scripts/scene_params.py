@@ -61,6 +61,13 @@ class Param:
         return v
 
 
+class OptParam(Param):
+    """A parameter whose default ``None`` means "from the wall-material table" (contact_laws.WALLS)."""
+
+    def check(self, name, v):
+        return None if v is None else Param.check(self, name, v)
+
+
 LAWS = ('hertz_mindlin', 'linear')
 WALL_MATERIALS = ('steel', 'aluminium', 'plexiglass', 'plastic', 'brush')
 
@@ -88,9 +95,28 @@ CONTACT = {
     'e_seed_seed': Param(0.60, 0, 1, lo_open=True, doc='restitution seed-seed (paper 1 C)'),
     'mus_seed_seed': Param(0.30, 0, 2, doc='static friction seed-seed (paper 1 D)'),
     'mur_seed_seed': Param(0.010, 0, 1, doc='rolling friction seed-seed (paper 1 E)'),
-    'e_seed_wall': Param(0.50, 0, 1, lo_open=True, doc='restitution seed-wall (paper 1 F)'),
-    'mus_seed_wall': Param(0.56, 0, 2, doc='static friction seed-wall (paper 1 G)'),
-    'mur_seed_wall': Param(0.020, 0, 1, doc='rolling friction seed-wall (paper 1 H)'),
+    'e_seed_wall': OptParam(None, 0, 1, lo_open=True,
+                            doc='restitution seed-wall (paper 1 F); unset: wall-material table (steel 0.50)'),
+    'mus_seed_wall': OptParam(None, 0, 2,
+                              doc='static friction seed-wall (paper 1 G); unset: wall-material table (steel 0.56)'),
+    'mur_seed_wall': OptParam(None, 0, 1,
+                              doc='rolling friction seed-wall (paper 1 H); unset: wall-material table (0.020)'),
+    # contact_laws.py / docs/CONTACT_LAWS.md
+    'restitution_basis': Param('clump', choices=('clump', 'contact', 'edem'),
+                               doc='e means: clump = orientation-mean rebound of the seed clump (calibrated); '
+                                   'contact = one sphere contact; edem = EDEM/paper-2 damping formula'),
+    'krot': Param(1e-2, 0, 1e3, unit='N m/rad', doc='rolling spring stiffness before modulus_scale (both laws)'),
+    'pair_fix_period': Param(1, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'),
+    'linear_input': Param('stiffness_e', choices=('stiffness_e', 'kn_ks_cn_cs'),
+                          doc='linear law: damping from e, or the given cn/cs'),
+    'kn_seed_seed': Param(37.5e3, 0, 1e10, lo_open=True, unit='N/m', doc='linear: paper 2 Table 5 (height)'),
+    'kn_seed_wall': Param(74.9e3, 0, 1e10, lo_open=True, unit='N/m', doc='linear: paper 2 Table 5 (height)'),
+    'ks_seed_seed': Param(30.0e3, 0, 1e10, lo_open=True, unit='N/m', doc='linear: paper 2 Table 5 (height)'),
+    'ks_seed_wall': Param(59.9e3, 0, 1e10, lo_open=True, unit='N/m', doc='linear: paper 2 Table 5 (height)'),
+    'cn_seed_seed': Param(0.75, 0, 1e4, unit='N s/m', doc='linear, kn_ks_cn_cs: paper 2 Table 6 (height)'),
+    'cn_seed_wall': Param(1.06, 0, 1e4, unit='N s/m', doc='linear, kn_ks_cn_cs: paper 2 Table 6 (height)'),
+    'cs_seed_seed': Param(0.67, 0, 1e4, unit='N s/m', doc='linear, kn_ks_cn_cs: paper 2 Table 6 (height)'),
+    'cs_seed_wall': Param(0.94, 0, 1e4, unit='N s/m', doc='linear, kn_ks_cn_cs: paper 2 Table 6 (height)'),
 }
 
 LIFT = {
@@ -134,6 +160,44 @@ SCENES = {
         'dt_factor': Param(0.5, 0, 10, lo_open=True, doc='time step as a multiple of PWaveTimeStep'),
         'rest_speed': Param(1e-3, 0, None, lo_open=True, unit='m/s', doc='rest when max speed below'),
         'max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='simulated time limit'),
+    }),
+    # single-seed tests of the contact laws (contact_laws.py, docs/CONTACT_LAWS.md)
+    'single_drop': dict(COMMON, **CONTACT, **{
+        'template': Param('geometry/templates/paper1_fit8.json', kind=str, doc='clump template JSON'),
+        'body': Param('clump', choices=('clump', 'sphere'), doc='seed clump, or its volume-equivalent sphere'),
+        'drop_height': Param(0.5, 0, 5, lo_open=True, unit='m', doc='free-fall height before impact (paper 2)'),
+        'start_gap': Param(2e-3, 0, 1, lo_open=True, unit='m',
+                           doc='start this far above the plate, moving at the impact speed of drop_height'),
+        'n_orientations': Param(8, 1, 10000, kind=int, doc='drops, one orientation each'),
+        'orientations': Param('stratified', choices=('stratified', 'random'),
+                              doc='stratified: spiral of down-directions over the body; random: uniform'),
+        'plate_size': Param(0.1, 0.01, 10, unit='m', doc='side of the square plate'),
+        'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
+        'max_time': Param(1.0, 0, None, lo_open=True, unit='s', doc='simulated time limit per drop'),
+    }),
+    'single_incline': dict(COMMON, **CONTACT, **{
+        'template': Param('geometry/templates/paper1_fit8.json', kind=str, doc='clump template JSON'),
+        'body': Param('clump', choices=('clump', 'sphere'), doc='seed clump, or its volume-equivalent sphere'),
+        'pose': Param('flat', choices=('flat', 'random'), doc='flat: shortest principal extent vertical'),
+        'n_orientations': Param(1, 1, 1000, kind=int, doc='tilts, one start orientation each'),
+        'settle_time': Param(0.1, 0, 10, lo_open=True, unit='s', doc='settling on the level plate'),
+        'pre_tilt_margin_deg': Param(5.0, 0, 90, doc='fast tilt to atan(mus_wall) minus this, then slow'),
+        'fast_tilt_rate_deg_s': Param(60.0, 0, 1e4, lo_open=True, unit='deg/s', doc='rate of the fast tilt'),
+        'tilt_rate_deg_s': Param(10.0, 0, 1e3, lo_open=True, unit='deg/s', doc='rate of the slow tilt'),
+        'slide_speed': Param(5e-4, 0, 1, lo_open=True, unit='m/s', doc='moving when the seed is faster'),
+        'max_angle_deg': Param(80.0, 1, 89, doc='give up above this tilt'),
+        'plate_size': Param(0.1, 0.01, 10, unit='m', doc='side of the square plate'),
+        'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
+    }),
+    'single_roll': dict(COMMON, **CONTACT, **{
+        'template': Param('geometry/templates/paper1_fit8.json', kind=str, doc='clump template JSON'),
+        'pose': Param('flat', choices=('flat', 'random'), doc='start pose of the seed clump'),
+        'v0': Param(0.1, 0, 10, lo_open=True, unit='m/s', doc='initial speed, with the rolling spin v0/h'),
+        'duration': Param(0.3, 0, 100, lo_open=True, unit='s', doc='simulated time after the launch'),
+        'settle_time': Param(0.02, 0, 10, lo_open=True, unit='s', doc='settling on the plate before the launch'),
+        'stop_speed': Param(1e-3, 0, 1, lo_open=True, unit='m/s', doc='stopped below this speed'),
+        'plate_size': Param(0.5, 0.01, 10, unit='m', doc='side of the square plate'),
+        'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
     }),
 }
 
