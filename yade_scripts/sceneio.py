@@ -47,6 +47,10 @@ def read_params(scene):
         source = args[0]
     elif os.environ.get('YADE_BATCH'):
         given = _from_batch_table(defaults)
+        # readParamsFromTable keeps the description column out of the table: it is in O.tags
+        from yade import O
+        if 'description' in O.tags.keys() and 'description' not in given:
+            given['description'] = O.tags['description']
         source = 'yade-batch:' + os.environ['YADE_BATCH']
     else:
         given = {}
