@@ -83,6 +83,7 @@ lift = TranslationEngine(ids=list(cone_ids), translationAxis=(0, 0, 1), velocity
 O.engines = C.engines(kinematic=[lift], gravity=(0, 0, -9.81))
 O.dt = C.time_step(P['dt_factor'])
 O.trackEnergy = True
+print('cylinder_lift: %d seeds of %d spheres, dt = %.3g s, law %s' % (len(cids), len(sph), O.dt, P['law']))
 if P['vtk_dir']:
     from yade import VTKRecorder
     os.makedirs(P['vtk_dir'], exist_ok=True)
@@ -117,7 +118,7 @@ def step_state(phase):
         O.bodies.erase(c, True)
     n = len(cids) - len(lost)
     ke = 0.5 * v2 / max(1, n)
-    rise = O.bodies[cone_ids[0]].state.displ()[2] if phase != 'fill' else 0.0
+    rise = cone_rise()
     trace.append([O.time, phase, ke, vmax, rise, len(O.interactions),
                   {k: float(e) for k, e in O.energy.items()}])
     if not (math.isfinite(ke) and math.isfinite(vmax)):
@@ -130,9 +131,16 @@ def step_state(phase):
     return ke, vmax
 
 
+def cone_rise():
+    return O.bodies[cone_ids[0]].state.displ()[2] if cone_ids else final_rise[0]
+
+
+final_rise = [0.0]
+
+
 def seeds_in_cone():
     """Seeds whose centre is inside the (lifted) frustum."""
-    zc = O.bodies[cone_ids[0]].state.displ()[2] if cone_ids else 0.0
+    zc = cone_rise()
     n = 0
     for c in cids:
         if c in lost:
@@ -186,16 +194,18 @@ tw = time.time()
 t_lift0 = O.time
 lift.dead = False
 lift_end = run_phase('lift', 0.0, P['max_lift'] / P['lift_speed'],
-                     lambda ke, v: O.bodies[cone_ids[0]].state.displ()[2] > 2 * reach and seeds_in_cone() == 0)
+                     lambda ke, v: cone_rise() > 2 * reach and seeds_in_cone() == 0)
 lift.dead = True
 n_jammed = seeds_in_cone()
 t_phase['lift'] = {'sim_s': O.time - t_lift0, 'wall_s': time.time() - tw, 'end': lift_end,
-                   'rise_m': O.bodies[cone_ids[0]].state.displ()[2]}
+                   'rise_m': cone_rise()}
 if n_jammed:
     fail(P, 'jammed: %d of %d seeds still in the cone after a %.0f mm rise'
          % (n_jammed, n_fill, 1e3 * t_phase['lift']['rise_m']), trace=trace)
+final_rise[0] = cone_rise()
 for i in cone_ids:             # out of the way: the pile must not touch it again
     O.bodies.erase(i)
+cone_ids = []
 
 # --- pile to rest
 tw = time.time()
