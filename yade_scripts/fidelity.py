@@ -14,9 +14,9 @@ _VALUES = {
     # softening, lift speed. Justified by the fidelity benchmark (BENCHMARKS.md).
     'cylinder_lift': {
         'smoke': {'n_seeds': 250, 'template': 'geometry/templates/paper1_fit4.json',
-                  'modulus_scale': 0.01, 'lift_speed': 0.05},
+                  'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.05},
         'quick': {'n_seeds': 1000, 'template': 'geometry/templates/paper1_fit4.json',
-                  'modulus_scale': 0.01, 'lift_speed': 0.05},
+                  'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05},
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
                   'modulus_scale': 0.1, 'lift_speed': 0.02},
     },
@@ -31,8 +31,8 @@ _VALUES = {
         'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01, 'n_orientations': 16},
         'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0, 'n_orientations': 32},
     },
-    'single_incline': {
-        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.001},
+    'single_incline': {   # fit4 is a ball with tiny corner spheres: it rolls instead of sliding
+        'smoke': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.001},
         'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01},
         'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0},
     },
