@@ -12,7 +12,7 @@ from sceneio import read_params, write_result, fail, progress
 P = read_params('cylinder_lift')
 
 import numpy as np
-from yade import O, Vector3, utils, geom, TranslationEngine, Sphere, export
+from yade import O, Vector3, utils, geom, TranslationEngine, InteractionLoop, Sphere
 import contact_laws, seedclumps, repose_angle
 
 rng = np.random.default_rng(P['seed'])
@@ -83,6 +83,22 @@ lift = TranslationEngine(ids=list(cone_ids), translationAxis=(0, 0, 1), velocity
 O.engines = C.engines(kinematic=[lift], gravity=(0, 0, -9.81))
 O.dt = C.time_step(P['dt_factor'])
 O.trackEnergy = True
+# let the law book its own energies (elastic, damping, friction) so the balance can be checked:
+# in the fill no external work is done, so gravity's work must equal kinetic + stored + dissipated.
+energy_laws = [law for eng in O.engines if isinstance(eng, InteractionLoop)
+               for law in eng.lawDispatcher.functors if hasattr(law, 'calcEnergy')]
+for law in energy_laws:
+    law.calcEnergy = True
+
+
+def law_energy():
+    """Energies the Mindlin law books itself (not in O.energy): stored and dissipated, J."""
+    out = {}
+    for law in energy_laws:
+        out['normal_elastic'] = out.get('normal_elastic', 0.0) + law.normElastEnergy()
+        for k in ('shearEnergy', 'frictionDissipation', 'normDampDissip', 'shearDampDissip'):
+            out[k] = out.get(k, 0.0) + float(getattr(law, k))
+    return out
 print('cylinder_lift: %d seeds of %d spheres, dt = %.3g s, law %s' % (len(cids), len(sph), O.dt, P['law']))
 if P['vtk_dir']:
     from yade import VTKRecorder
@@ -169,6 +185,13 @@ t_phase = {}
 tw = time.time()
 fill_end = run_phase('fill', P['fill_min_time'], P['fill_max_time'], lambda ke, v: ke < ke_static)
 t_phase['fill'] = {'sim_s': O.time, 'wall_s': time.time() - tw, 'end': fill_end}
+fill_energy = {k: float(e) for k, e in O.energy.items()}
+fill_energy.update(law_energy())
+# sum of all booked terms: 0 when the laws inject nothing (YADE books gravWork with the sign that
+# makes the total conserved); relative to the work gravity did on the seeds
+energy_balance = {'fill_terms_J': fill_energy, 'fill_total_J': sum(fill_energy.values()),
+                  'fill_total_rel': sum(fill_energy.values()) / max(1e-30, abs(fill_energy.get('gravWork', 0.0))),
+                  'law_books_energy': any(k not in ('gravWork', 'kinetic') for k in fill_energy)}
 if fill_end != 'criterion':
     fail(P, 'fill not static: kinetic energy per seed %.2e J above %.2e J after %.2f s'
          % (trace[-1][2], ke_static, O.time), trace=trace)
@@ -237,6 +260,6 @@ res.update({
     'phases': t_phase, 'template': T['name'], 'n_spheres_per_seed': int(len(sph)),
     'contact_law': C.describe(), 'pile_csv': pile_csv,
     'energy_trace': [[t, ph, ke, vm, rise, ni, en] for t, ph, ke, vm, rise, ni, en in trace],
-    'ke_static_per_seed_J': ke_static,
+    'ke_static_per_seed_J': ke_static, 'energy_balance': energy_balance,
 })
 write_result(P, res)
