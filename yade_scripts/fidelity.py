@@ -27,9 +27,9 @@ _VALUES = {
     },
     # single-seed contact-law tests (tests/test_contact_laws_yade.py runs smoke)
     'single_drop': {
-        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01, 'n_orientations': 6},
-        'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01, 'n_orientations': 16},
-        'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0, 'n_orientations': 32},
+        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01, 'n_orientations': 32},
+        'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.01, 'n_orientations': 128},
+        'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0, 'n_orientations': 256},
     },
     'single_incline': {   # fit4 is a ball with tiny corner spheres: it rolls instead of sliding
         'smoke': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.001},

@@ -102,9 +102,10 @@ CONTACT = {
     'mur_seed_wall': OptParam(None, 0, 1,
                               doc='rolling friction seed-wall (paper 1 H); unset: wall-material table (0.020)'),
     # contact_laws.py / docs/CONTACT_LAWS.md
-    'restitution_basis': Param('clump', choices=('clump', 'contact', 'edem'),
-                               doc='e means: clump = orientation-mean rebound of the seed clump (calibrated); '
-                                   'contact = one sphere contact; edem = EDEM/paper-2 damping formula'),
+    'restitution_basis': Param('edem', choices=('edem', 'contact', 'clump'),
+                               doc='what e means: edem = the EDEM/paper-2 damping formula (as the papers ran); '
+                                   'contact = exact for one sphere contact; clump = orientation-mean rebound '
+                                   'sqrt(H/h0) of the seed clump (calibrated; clamped where unreachable)'),
     'krot': Param(1e-2, 0, 1e3, unit='N m/rad', doc='rolling spring stiffness before modulus_scale (both laws)'),
     'pair_fix_period': Param(1, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'),
     'linear_input': Param('stiffness_e', choices=('stiffness_e', 'kn_ks_cn_cs'),
@@ -171,7 +172,6 @@ SCENES = {
         'n_orientations': Param(8, 1, 10000, kind=int, doc='drops, one orientation each'),
         'orientations': Param('stratified', choices=('stratified', 'random'),
                               doc='stratified: spiral of down-directions over the body; random: uniform'),
-        'plate_size': Param(0.1, 0.01, 10, unit='m', doc='side of the square plate'),
         'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
         'max_time': Param(1.0, 0, None, lo_open=True, unit='s', doc='simulated time limit per drop'),
     }),
@@ -186,7 +186,6 @@ SCENES = {
         'tilt_rate_deg_s': Param(10.0, 0, 1e3, lo_open=True, unit='deg/s', doc='rate of the slow tilt'),
         'slide_speed': Param(5e-4, 0, 1, lo_open=True, unit='m/s', doc='moving when the seed is faster'),
         'max_angle_deg': Param(80.0, 1, 89, doc='give up above this tilt'),
-        'plate_size': Param(0.1, 0.01, 10, unit='m', doc='side of the square plate'),
         'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
     }),
     'single_roll': dict(COMMON, **CONTACT, **{
@@ -196,7 +195,6 @@ SCENES = {
         'duration': Param(0.3, 0, 100, lo_open=True, unit='s', doc='simulated time after the launch'),
         'settle_time': Param(0.02, 0, 10, lo_open=True, unit='s', doc='settling on the plate before the launch'),
         'stop_speed': Param(1e-3, 0, 1, lo_open=True, unit='m/s', doc='stopped below this speed'),
-        'plate_size': Param(0.5, 0.01, 10, unit='m', doc='side of the square plate'),
         'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
     }),
 }
