@@ -396,7 +396,11 @@ class ContactLaw:
             if self.basis == 'edem':
                 pair.betan = math.sqrt(5.0 / 6.0) * beta_edem(pair.e)
             else:
-                pair.betan = hm_beta_for(pair.e_contact)
+                e_min = _hm_table()[1][-1]
+                if pair.e_contact < e_min:
+                    self.warnings.append('%s: e %.3g is below what Hertz-Mindlin damping reaches; %.3g used'
+                                         % (pair.name, pair.e_contact, e_min))
+                pair.betan = hm_beta_for(max(pair.e_contact, e_min))
             pair.betas = pair.betan
             pair.e_single_sphere = hm_restitution(pair.betan)
             pair.krot = self.kr if pair.mur > 0 else 0.0

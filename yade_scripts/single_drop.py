@@ -87,8 +87,11 @@ def _drop_monitor():
     n = O.interactions.countReal()
     z, vz = s.pos[2], s.vel[2]
     if M['phase'] == 'fall':
-        if n > 0:
-            M.update(phase='impact', t_touch=O.time, z_touch=z, vz_touch=vz, zmax=z, events=1, in_contact=True)
+        if n > 0:    # the state before this step, the first with a contact force
+            M.update(phase='impact', t_touch=O.time - O.dt, z_touch=M['z_prev'], vz_touch=M['vz_prev'],
+                     zmax=z, events=1, in_contact=True)
+        else:
+            M.update(z_prev=z, vz_prev=vz)
         return
     if M['phase'] != 'impact':
         return
@@ -131,7 +134,9 @@ def drop(ori, body):
     O.engines = C.engines(gravity=(0, 0, -G))
     O.dt = C.time_step(P['dt_factor'])
     M.clear()
-    M.update(id=bid, phase='fall', reach=reach, t_give_up=0.02 + 2 * math.sqrt(2 * 2 * reach / G))
+    s0 = O.bodies[bid].state
+    M.update(id=bid, phase='fall', reach=reach, t_give_up=0.02 + 2 * math.sqrt(2 * 2 * reach / G),
+             z_prev=s0.pos[2], vz_prev=s0.vel[2])
     chunk = 2000
     while M['phase'] != 'done':
         for _ in range(chunk):       # O.step() + Python check: O.run(n, True) costs ~40 ms per call
