@@ -21,7 +21,7 @@ _VALUES = {
                   'modulus_scale': 0.1, 'lift_speed': 0.02},
     },
     'drop_pile': {
-        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.01},
+        'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.001},
         'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.03},
         'paper': {'template': 'geometry/templates/paper1_paper.json', 'modulus_scale': 1.0},
     },

@@ -158,7 +158,7 @@ SCENES = {
         'n_seeds': Param(50, 1, 100000, kind=int, doc='number of seed clumps'),
         'size_sd': Param(0.0, 0, 0.3, doc='relative standard deviation of the seed size scale'),
         'plate_size': Param(0.10, 0.01, 10, unit='m', doc='side of the square plate'),
-        'dt_factor': Param(0.5, 0, 10, lo_open=True, doc='time step as a multiple of PWaveTimeStep'),
+        'dt_factor': Param(3.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
         'rest_speed': Param(1e-3, 0, None, lo_open=True, unit='m/s', doc='rest when max speed below'),
         'max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='simulated time limit'),
     }),
