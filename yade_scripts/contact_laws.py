@@ -273,9 +273,10 @@ class Pair:
 
 
 class ContactLaw:
-    def __init__(self, P, template=None):
+    def __init__(self, P, template=None, reuse_materials=False):
         from yade import O, FrictMat, ViscElMat
         self.P = P
+        self._reuse = bool(reuse_materials)
         self.law = P['law']
         if self.law not in LAWS:
             raise ValueError('law: must be one of %s, got %r' % (', '.join(LAWS), self.law))
@@ -307,7 +308,9 @@ class ContactLaw:
         self.ss = Pair('seed_seed', P['mus_seed_seed'], P['mur_seed_seed'], P['e_seed_seed'], 'P')
         self.walls = {}          # material id -> Pair
         self.wall_names = {}     # material id -> name
-        if self.law == 'hertz_mindlin':
+        if self._reuse:
+            self.seed_mat = self._material_id('seed')
+        elif self.law == 'hertz_mindlin':
             self.seed_mat = O.materials.append(FrictMat(
                 young=self.E_s, poisson=self.nu_s, density=self.rho,
                 frictionAngle=math.atan(self.ss.mus), label='seed'))
@@ -326,6 +329,21 @@ class ContactLaw:
         self._engines_made = False
 
     # -- construction ---------------------------------------------------------------------------
+    @staticmethod
+    def _material_id(label):
+        from yade import O
+        for m in O.materials:
+            if m.label == label:
+                return m.id
+        raise ValueError('reuse_materials: no material labelled %r in the loaded scene' % label)
+
+    def rebind(self):
+        """After O.load of a scene saved with these engines: re-register the PyRunner's hook (it is a
+        Python function, not saved). Contacts already set up keep their values; the linear law's rolling
+        moments restart from zero."""
+        import __main__
+        __main__.__dict__[_HOOK] = self._step_hm if self.law == 'hertz_mindlin' else self._step_linear
+
     @staticmethod
     def _template(P, template):
         if isinstance(template, dict) or template == 'sphere':
@@ -366,8 +384,10 @@ class ContactLaw:
                 ym, pm = eff
                 pair.yade_material = 'effective young %.4g Pa, poisson %.4f (YADE Ip2 then gives the true ' \
                                      'kno and kso)' % (ym, pm)
-            mid = O.materials.append(FrictMat(young=ym, poisson=pm, density=W['density'],
-                                              frictionAngle=math.atan(pair.mus), label=name))
+            mid = self._material_id(name) if self._reuse else O.materials.append(FrictMat(
+                young=ym, poisson=pm, density=W['density'], frictionAngle=math.atan(pair.mus), label=name))
+        elif self._reuse:
+            mid = self._material_id(name)
         else:
             mid = O.materials.append(ViscElMat(kn=1.0, ks=1.0, cn=0.0, cs=0.0, density=W['density'],
                                                young=Ew, poisson=W['poisson'],
@@ -737,7 +757,9 @@ class ContactLaw:
         return out
 
 
-def build(P, template=None):
+def build(P, template=None, reuse_materials=False):
     """Create the materials of P's contact law and return the ContactLaw. ``template``: a loaded
-    template dict, 'sphere' (single-sphere bodies: no clump calibration), or None to read P['template']."""
-    return ContactLaw(P, template)
+    template dict, 'sphere' (single-sphere bodies: no clump calibration), or None to read P['template'].
+    ``reuse_materials=True`` after O.load: take the saved materials (labels 'seed' and the wall names)
+    instead of appending new ones; then C.rebind() (keeping the loaded engines) or O.engines = C.engines()."""
+    return ContactLaw(P, template, reuse_materials)

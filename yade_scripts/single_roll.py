@@ -8,6 +8,8 @@ without slip. The sphere is the template's volume-equivalent sphere (same mass).
     distance; with mu_r = 0 it must keep its speed;
   * seed clump: the same numbers plus how high its centre rose (tumbling) -- a seed is not round, so it
     stops by its shape even with mu_r = 0.
+'stopped': slower than `stop_speed` and staying within 0.1 mm (the rolling spring has no damping, so a
+stopped body may keep rocking by microns).
 Run: yade -n -x single_roll.py params.json
 """
 import math
@@ -97,11 +99,16 @@ def roll(body):
     tr = np.array(trace)
     t, x, vx, z, wy, sp = tr.T
     moving = sp > P['stop_speed']
-    stopped = not moving[-1]
-    i_stop = int(np.argmax(~moving)) if stopped else len(t) - 1
+    # stopped: slower than stop_speed and, from then on, within 0.1 mm (a stopped body may rock on the
+    # elastic rolling spring, which has no damping: +-2 mm/s, microns, at modulus_scale 0.001)
+    stopped, i_stop = False, len(t) - 1
+    for k in range(len(t)):
+        if not moving[k] and np.all(np.abs(x[k:] - x[k]) < 1e-4) and np.all(np.abs(z[k:] - z[k]) < 1e-4):
+            stopped, i_stop = True, k
+            break
     t_stop = float(t[i_stop]) if stopped else None
     # deceleration: fit vx(t) while moving, after the first 5 % (the rolling spring loads up)
-    sel = (t > 0.05 * (t_stop or P['duration'])) & moving & (np.arange(len(t)) <= i_stop)
+    sel = (t > 0.05 * (t_stop or P['duration'])) & (np.arange(len(t)) <= i_stop) & (moving | (np.arange(len(t)) == i_stop))
     a_fit = float(-np.polyfit(t[sel], vx[sel], 1)[0]) if sel.sum() >= 5 else None
     mur = C.walls[C.wall_mat].mur
     out = {'deceleration_fit_m_s2': a_fit, 'deceleration_mean_m_s2': (P['v0'] - float(vx[i_stop])) / float(t[i_stop]),
