@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: setup test test-fast demo geometry angle lift clean help
+.PHONY: setup test test-fast demo geometry angle lift clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -13,6 +13,9 @@ help:
 	@echo "make geometry  - seed meshes, sphere packings, clump templates, fidelity report (geometry/)"
 	@echo "make angle PILE=pile.csv - both repose-angle estimators on any saved pile"
 	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json] - one cylinder lift setting, several fills"
+	@echo "make pb|steepest|bbd|optimize|validate [FIDELITY=smoke|quick|paper SOURCE=sim|paper|runs.csv JOBS=1]"
+	@echo "                 - one calibration step of paper 1 (results/<step>/)"
+	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
 
 setup:
 	@./scripts/setup.sh
@@ -34,6 +37,20 @@ angle: setup
 FILLS ?= 3
 lift: setup
 	$(PY) -m seeddem.lift --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS) $(if $(PARAMS),--params $(PARAMS)) $(if $(OUT),--out $(OUT))
+
+# Paper 1's calibration workflow (seeddem/calibration.py). Each step writes results/<step>/ and reads the
+# previous step's results/<prev>/step.json; runs already done with the same parameters are reused.
+#   SOURCE=sim (default: simulate) | paper (the paper's own table, seconds) | path/to/runs.csv
+#   SA_PATH=auto (steepest path from the simulated screening) | paper (Table 4's path)
+#   ALLOW_MISSING=1 fits without failed runs; SET="n_seeds=150 ..." adds scene parameters to every run;
+#   OUT=dir puts a step (calibration: the whole chain) elsewhere; TIMEOUT=s per run.
+SOURCE  ?= sim
+SA_PATH ?= auto
+CAL_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) --path $(SA_PATH) \
+	$(if $(ALLOW_MISSING),--allow-missing) $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) \
+	$(foreach s,$(SET),--set $(s))
+pb steepest bbd optimize validate calibration: setup
+	$(PY) -m seeddem.calibration $@ $(CAL_ARGS)
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo
