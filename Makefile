@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: setup test test-fast demo geometry angle lift clean help pb steepest bbd optimize validate calibration
+.PHONY: setup test test-fast demo geometry angle lift lift-trend clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -51,6 +51,9 @@ CAL_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) --path $(SA_
 	$(foreach s,$(SET),--set $(s))
 pb steepest bbd optimize validate calibration: setup
 	$(PY) -m seeddem.calibration $@ $(CAL_ARGS)
+
+lift-trend: setup
+	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo

@@ -243,6 +243,7 @@ live = [c for c in cids if c not in lost]
 S = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius, b.clumpId]
               for b in O.bodies if b is not None and isinstance(b.shape, Sphere) and b.clumpId in set(live)])
 pile_csv = os.path.splitext(P['output'])[0] + '_pile.csv'
+os.makedirs(os.path.dirname(os.path.abspath(pile_csv)), exist_ok=True)   # yade-batch: fresh cwd
 tmp = pile_csv + '.tmp'
 np.savetxt(tmp, S, delimiter=',', header='x,y,z,r,clump', comments='', fmt=['%.7e'] * 4 + ['%d'])
 os.replace(tmp, pile_csv)
