@@ -68,7 +68,8 @@ def random_orientation(rng):
     return Quaternion(w, x, y, z)
 
 
-def _rotmat(q):
+def rotation_matrix(q):
+    """3x3 numpy rotation matrix of a minieigen Quaternion."""
     m = q.toRotationMatrix()
     return np.array([[m[i, j] for j in range(3)] for i in range(3)])
 
@@ -91,7 +92,7 @@ def add_seed(template, pos, ori, material, scale=1.0, density=None, discretizati
     """
     from yade import O, Vector3, utils
     sph = template['_spheres']
-    R = _rotmat(ori)
+    R = rotation_matrix(ori)
     p = np.array([pos[0], pos[1], pos[2]])
     kw = {'material': material}
     if color is not None:
@@ -104,7 +105,7 @@ def add_seed(template, pos, ori, material, scale=1.0, density=None, discretizati
     clump = O.bodies[cid]
     mass, moments = seed_mass_props(template, scale, density)
     I_world = R.dot(np.diag(moments)).dot(R.T)
-    Rc = _rotmat(clump.state.ori)
+    Rc = rotation_matrix(clump.state.ori)
     I_local = Rc.T.dot(I_world).dot(Rc)
     clump.state.mass = mass
     clump.state.inertia = Vector3(*np.diag(I_local))

@@ -73,11 +73,6 @@ def orientations(n):
     return out
 
 
-def _rotmat(q):
-    m = q.toRotationMatrix()
-    return np.array([[m[i, j] for j in range(3)] for i in range(3)])
-
-
 M = {}   # monitor state of the current drop
 
 
@@ -119,7 +114,7 @@ def drop(ori, body):
     # diagonal two contacts, i.e. twice the stiffness and damping (e 0.39 instead of 0.50, measured)
     O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=C.wall_mat))
     if body == 'clump':
-        c = _rotmat(ori).dot(SPH[:, :3].T).T
+        c = seedclumps.rotation_matrix(ori).dot(SPH[:, :3].T).T
         low = float(np.min(c[:, 2] - SPH[:, 3]))
         bid = seedclumps.add_seed(T, Vector3(0, 0, GAP - low), ori, C.seed_mat, density=P['density_seed'])
         mem = [O.bodies[m] for m in O.bodies[bid].shape.members.keys()]

@@ -36,11 +36,6 @@ R_EQ = (3.0 * T['mesh']['volume_m3'] / (4.0 * math.pi)) ** (1.0 / 3.0)
 T_WALL0 = time.time()
 
 
-def _rotmat(q):
-    m = q.toRotationMatrix()
-    return np.array([[m[i, j] for j in range(3)] for i in range(3)])
-
-
 def start_orientation():
     """'flat': the template axis of the smallest bounding extent points up (the seed lies on its broad
     side), random spin about the vertical. 'random': uniform."""
@@ -130,7 +125,7 @@ def tilt(ori, body):
     C = contact_laws.build(P, template=T if body == 'clump' else 'sphere')
     O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=C.wall_mat))
     if body == 'clump':
-        c = _rotmat(ori).dot(SPH[:, :3].T).T
+        c = seedclumps.rotation_matrix(ori).dot(SPH[:, :3].T).T
         low = float(np.min(c[:, 2] - SPH[:, 3]))
         bid = seedclumps.add_seed(T, Vector3(0, 0, 1e-5 - low), ori, C.seed_mat, density=P['density_seed'])
         reach = float(np.max(np.linalg.norm(c, axis=1) + SPH[:, 3]))

@@ -37,11 +37,6 @@ R_EQ = (3.0 * T['mesh']['volume_m3'] / (4.0 * math.pi)) ** (1.0 / 3.0)
 T_WALL0 = time.time()
 
 
-def _rotmat(q):
-    m = q.toRotationMatrix()
-    return np.array([[m[i, j] for j in range(3)] for i in range(3)])
-
-
 def start_orientation():
     if P['pose'] == 'random':
         return seedclumps.random_orientation(rng)
@@ -65,7 +60,7 @@ def roll(body):
     O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=C.wall_mat))
     if body == 'clump':
         ori = start_orientation()
-        c = _rotmat(ori).dot(SPH[:, :3].T).T
+        c = seedclumps.rotation_matrix(ori).dot(SPH[:, :3].T).T
         low = float(np.min(c[:, 2] - SPH[:, 3]))
         bid = seedclumps.add_seed(T, Vector3(0, 0, 1e-5 - low), ori, C.seed_mat, density=P['density_seed'])
     else:
