@@ -115,10 +115,12 @@ def test_cones_of_known_angle_both_estimators_within_half_degree(alpha):
     for M in Ms:
         assert abs(M["repose_angle_surface_deg"] - alpha) < 0.5, M["repose_angle_surface_deg"]
         # the paper's single view: one rough flank pair scatters by ~0.4 deg, so each pile within 1 deg ...
-        assert abs(M["repose_angle_deg"] - alpha) < 1.0, M["repose_angle_deg"]
-        # ... and the mean over 4 azimuths (8 flanks) within 0.75 deg
-        assert abs(M["repose_angle_image_azimuth_mean_deg"] - alpha) < 0.75
-    # over three piles the image estimator (paper's definition) is within 0.5 deg
+        assert abs(M["repose_angle_single_view_deg"] - alpha) < 1.0, M["repose_angle_single_view_deg"]
+        # ... and the reported angle, the mean over 4 azimuths (8 flanks), within 0.75 deg
+        assert abs(M["repose_angle_deg"] - alpha) < 0.75, M["repose_angle_deg"]
+        assert M["repose_angle_deg"] == M["repose_angle_image_azimuth_mean_deg"]
+    # over three piles the image estimator (single view and 4 views) is within 0.5 deg
+    assert abs(np.mean([M["repose_angle_single_view_deg"] for M in Ms]) - alpha) < 0.5
     assert abs(np.mean([M["repose_angle_deg"] for M in Ms]) - alpha) < 0.5
     assert abs(np.mean([M["repose_angle_image_azimuth_mean_deg"] for M in Ms]) - alpha) < 0.5
     # the CI is centred on the estimate and a fraction of a degree wide on these piles

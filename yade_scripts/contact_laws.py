@@ -369,6 +369,12 @@ class ContactLaw:
                     'table' if e is None else 'P')
         pair.mus_source = 'table' if mus is None else 'P'
         pair.mur_source = 'table' if mur is None else 'P'
+        W = dict(W)
+        if name == self.P.get('wall_material'):     # the scene's wall: moduli may be given (cross-code checks)
+            for key, table_key in (('shear_modulus_wall', 'shear_modulus'), ('poisson_wall', 'poisson')):
+                if self.P.get(key) is not None:
+                    W[table_key] = float(self.P[key])
+                    W['source'] = W['source'] + '; %s = %g from the parameters' % (table_key, W[table_key])
         Gw = W['shear_modulus'] * self.scale
         Ew = _young(Gw, W['poisson'])
         pair.wall = dict(name=name, shear_modulus_Pa=Gw, young_Pa=Ew, poisson=W['poisson'],

@@ -450,10 +450,16 @@ def measure_pile(spheres, pixel_m=DEFAULTS['pixel_m'], band=DEFAULTS['band'], sk
                  dr_m=DEFAULTS['dr_m'], supersample=DEFAULTS['supersample']):
     """Both estimators on one pile -> a JSON-ready dict (plain floats, lists, strings).
 
-    repose_angle_deg is the paper's: the image estimator on one view (``view_axis``), mean of the left and
-    right slopes. repose_angle_image_views_deg lists [left, right] for ``n_views`` azimuths over 180 deg
-    starting at that view, and repose_angle_image_azimuth_mean_deg their mean. Raises PileError (a
-    ValueError) naming the reason when the pile is empty or too small to fit."""
+    repose_angle_deg is the paper's image estimator (mean of the left and right slopes of a side view)
+    applied to ``n_views`` photographs at azimuths 180/n_views deg apart, starting at ``view_axis``:
+    repose_angle_left_deg / _right_deg are the means of the left / right slopes over the views, and
+    repose_angle_deg their mean. Why several views: one view of a pile of ~1000 seeds sees a few dozen
+    surface seeds per flank, and its left-right difference and fill-to-fill scatter are dominated by which
+    seeds happen to form the silhouette (quick tier, 3 fills: one view 26.7 +- 1.9 deg with up to 4.5 deg
+    left-right, four views 26.9 +- 0.9 deg); a researcher photographing a small heap from four sides does
+    the same. n_views=1 is the paper's single photograph; its values are always reported as
+    repose_angle_single_view_deg (_left_deg, _right_deg). repose_angle_image_views_deg lists [left, right]
+    per view. Raises PileError (a ValueError) naming the reason when the pile is empty or too small."""
     S0 = as_spheres(spheres)
     n_all = int(np.asarray(spheres, dtype=float).shape[0])
     S = _checked(S0)
@@ -474,9 +480,12 @@ def measure_pile(spheres, pixel_m=DEFAULTS['pixel_m'], band=DEFAULTS['band'], sk
     R = base_radius(S, c, skirt)
     tan_a = -sf['slope']
     return {
-        'repose_angle_deg': im['angle_deg'],
-        'repose_angle_left_deg': im['angle_left_deg'],
-        'repose_angle_right_deg': im['angle_right_deg'],
+        'repose_angle_deg': float(np.mean([v['angle_deg'] for v in views])),
+        'repose_angle_left_deg': float(np.mean([v['angle_left_deg'] for v in views])),
+        'repose_angle_right_deg': float(np.mean([v['angle_right_deg'] for v in views])),
+        'repose_angle_single_view_deg': im['angle_deg'],
+        'repose_angle_single_view_left_deg': im['angle_left_deg'],
+        'repose_angle_single_view_right_deg': im['angle_right_deg'],
         'repose_angle_image_views_deg': [[v['angle_left_deg'], v['angle_right_deg']] for v in views],
         'repose_angle_image_view_azimuths_deg': [v['azimuth_deg'] for v in views],
         'repose_angle_image_azimuth_mean_deg': float(np.mean([v['angle_deg'] for v in views])),
