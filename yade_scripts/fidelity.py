@@ -12,13 +12,16 @@ TIERS = ('smoke', 'quick', 'paper')
 _VALUES = {
     # what each tier of the cone lift changes: seed count (fill height), clump template, stiffness
     # softening, lift speed. Justified by the fidelity benchmark (BENCHMARKS.md).
+    # pair_fix_period 10: the per-contact PyRunner (contact_laws.py) every 10 steps instead of every step;
+    # it is 1/3 of a step's cost on a pile (smoke lift 54 -> 35 s), and a contact's first <10 steps keep
+    # YADE's own (correct) Hertz-Mindlin stiffness, only without the rolling cap (docs/CONTACT_LAWS.md).
     'cylinder_lift': {
         'smoke': {'n_seeds': 250, 'template': 'geometry/templates/paper1_fit4.json',
-                  'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.05},
+                  'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 10},
         'quick': {'n_seeds': 1000, 'template': 'geometry/templates/paper1_fit4.json',
-                  'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05},
+                  'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 10},
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
-                  'modulus_scale': 0.1, 'lift_speed': 0.02},
+                  'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 10},
     },
     'drop_pile': {
         'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.001},
