@@ -17,6 +17,7 @@ driver sees both the exit status and the reason.
 import json
 import math
 import os
+import resource
 import sys
 import time
 
@@ -110,6 +111,11 @@ def _metadata(P):
         'steps': O.iter,
         'sim_time_s': O.time,
         'wall_time_s': time.time() - _T0,
+        # the process's own CPU time (all threads): a one-core cost less sensitive than wall time to other
+        # jobs on the machine; the load average says how busy the machine was (BENCHMARKS.md)
+        'cpu_time_s': time.process_time(),
+        'peak_rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        'load_avg_1min': os.getloadavg()[0],
     }
 
 
