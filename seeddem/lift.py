@@ -160,6 +160,10 @@ def main(argv=None):
                 params = json.loads(Path(a.params).read_text())
             except (OSError, ValueError) as e:
                 raise InputError("params", f"cannot read {a.params}: {e}") from None
+            if not isinstance(params, dict):
+                raise InputError("params", f"{a.params} must hold a JSON object of scene parameters")
+            # keys starting with '_' are notes (source, purpose), not scene parameters
+            params = {k: v for k, v in params.items() if not k.startswith("_")}
         out = a.out or f"results/lift/{a.fidelity}"
         s = run(out, a.fidelity, a.fills, params, a.jobs, a.timeout)
     except InputError as e:
