@@ -10,6 +10,7 @@ import sys, os, math, time
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
 from sceneio import read_params, write_result, fail, progress
 P = read_params('cylinder_lift')
+t_start = time.time()
 
 import numpy as np
 from yade import O, Vector3, utils, geom, TranslationEngine, InteractionLoop, Sphere
@@ -83,6 +84,8 @@ lift = TranslationEngine(ids=list(cone_ids), translationAxis=(0, 0, 1), velocity
 O.engines = C.engines(kinematic=[lift], gravity=(0, 0, -9.81))
 O.dt = C.time_step(P['dt_factor'])
 O.trackEnergy = True
+O.timingEnabled = True      # per-engine exec times: the share of wall time outside the C++ engines
+t_setup = time.time() - t_start
 # let the law book its own energies (elastic, damping, friction) so the balance can be checked:
 # in the fill no external work is done, so gravity's work must equal kinetic + stored + dissipated.
 energy_laws = [law for eng in O.engines if isinstance(eng, InteractionLoop)
@@ -111,11 +114,20 @@ m_seed = mass_in / len(cids)
 # "static": rms clump speed below rest_speed (YADE_NOTES §8: max speed is dominated by rattlers)
 ke_static = 0.5 * m_seed * P['rest_speed'] ** 2
 t_wall0 = time.time()
+t_python = [0.0]    # wall time in this script's checks between O.run chunks (not in YADE's engines)
 trace = []          # t, phase, ke_per_seed, vmax, rise, n_contacts, O.energy terms
 lost = set()
 
 
 def step_state(phase):
+    t_in = time.time()
+    try:
+        return _step_state(phase)
+    finally:
+        t_python[0] += time.time() - t_in
+
+
+def _step_state(phase):
     v2, vmax = 0.0, 0.0
     out = []
     for c in cids:
@@ -156,6 +168,14 @@ final_rise = [0.0]
 
 def seeds_in_cone():
     """Seeds whose centre is inside the (lifted) frustum."""
+    t_in = time.time()
+    try:
+        return _seeds_in_cone()
+    finally:
+        t_python[0] += time.time() - t_in
+
+
+def _seeds_in_cone():
     zc = cone_rise()
     n = 0
     for c in cids:
@@ -239,6 +259,7 @@ if rest_end != 'criterion':
     fail(P, 'pile not static: kinetic energy per seed %.2e J above %.2e J after %.2f s of rest'
          % (trace[-1][2], ke_static, O.time - t_rest0), trace=trace)
 
+t_measure0 = time.time()
 live = [c for c in cids if c not in lost]
 S = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius, b.clumpId]
               for b in O.bodies if b is not None and isinstance(b.shape, Sphere) and b.clumpId in set(live)])
@@ -253,6 +274,20 @@ except ValueError as e:
     fail(P, 'measurement: %s' % e)
 
 mass_pile = float(sum(O.bodies[c].state.mass for c in live))
+t_run_end = time.time()
+engine_s = {}
+for eng in O.engines:
+    name = eng.label or type(eng).__name__
+    engine_s[name] = engine_s.get(name, 0.0) + eng.execTime * 1e-9
+python_engine_s = sum(v for k, v in engine_s.items() if k in ('pairRunner',) or 'PyRunner' in k)
+cxx_s = sum(engine_s.values()) - python_engine_s
+total_s = t_run_end - t_start
+timing = {'setup_s': t_setup, 'engines_s': engine_s, 'python_in_engines_s': python_engine_s,
+          'cxx_engines_s': cxx_s, 'python_checks_s': t_python[0], 'measure_and_io_s': t_run_end - t_measure0,
+          'total_s': total_s,
+          # everything that is not YADE's C++ engines: set-up, our PyRunner, checks, measurement, I/O
+          'outside_engine_share': max(0.0, total_s - cxx_s) / max(1e-9, total_s),
+          'python_share': (python_engine_s + t_python[0] + (t_run_end - t_measure0)) / max(1e-9, total_s)}
 res = dict(M)
 res.update({
     'seed_mass_in_g': 1e3 * mass_in, 'mass_in_pile_g': 1e3 * mass_pile,
@@ -261,6 +296,7 @@ res.update({
     'phases': t_phase, 'template': T['name'], 'n_spheres_per_seed': int(len(sph)),
     'contact_law': C.describe(), 'pile_csv': pile_csv,
     'energy_trace': [[t, ph, ke, vm, rise, ni, en] for t, ph, ke, vm, rise, ni, en in trace],
-    'ke_static_per_seed_J': ke_static, 'energy_balance': energy_balance,
+    'ke_static_per_seed_J': ke_static, 'energy_balance': energy_balance, 'timing': timing,
+    'steps_per_s': O.iter / max(1e-9, sum(ph['wall_s'] for ph in t_phase.values())),
 })
 write_result(P, res)
