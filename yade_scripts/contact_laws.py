@@ -577,8 +577,108 @@ class ContactLaw:
                  InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], label='collider'),
                  InteractionLoop(igs, [ip2], [law2], label='iloop'),
                  PyRunner(command=_HOOK + '()', iterPeriod=self.period, label='pairRunner')]
+                + self._cohesion_engines()
                 + list(kinematic) + list(extra)
                 + [NewtonIntegrator(damping=0.0, gravity=gravity, label='newton')])
+
+    # -- moisture cohesion (issue 6): liquid-bridge-like attraction, additive, off by default ---------
+    def _cohesion_engines(self):
+        """[] when cohesion_bond is 0 (the default: no engine, no cost); else the cohesion PyRunner.
+
+        Model (a capillary-like pull, per member-sphere contact, seed-seed and seed-wall alike):
+        while two bodies touch, an attractive force F0 = cohesion_bond x m_seed x g acts along the contact
+        normal; after they separate the bridge holds on and its pull falls linearly with the gap s,
+        F = F0 (1 - s / cohesion_rupture), until s = cohesion_rupture, where it breaks for good (it forms
+        again only at a new contact, as YADE's ViscElCapMat bridges do). Stretching a bridge costs
+        about F0 x rupture / 2 per separation: the dissipative part (rebounds lose it). Walls are taken as
+        the plane of the last contact. Forces are held (O.forces.setPermF on the member spheres) for
+        cohesion_period steps. F0 / (m g) is the Bond number: 0.5 means each contact pulls with half the
+        seed weight (YADE_NOTES 1.4: a 1e-11 m3 water bridge between 1 mm spheres pulls with ~4e-4 N,
+        1.6 seed weights)."""
+        bond = float(self.P.get('cohesion_bond', 0.0) or 0.0)
+        if bond <= 0:
+            return []
+        import __main__
+        from yade import PyRunner
+        self.coh_bond = bond
+        self.coh_rupture = float(self.P.get('cohesion_rupture', 2e-4))
+        self.coh_period = int(self.P.get('cohesion_period', 1))
+        self._coh_bridges = {}       # (id1, id2) -> [kind, data]: stretched bridges after separation
+        self._coh_forced = set()
+        self.coh_stats = {'bridges_ruptured': 0}
+        __main__.__dict__[_HOOK + '_cohesion'] = self._step_cohesion
+        return [PyRunner(command=_HOOK + '_cohesion()', iterPeriod=self.coh_period, label='cohesionRunner')]
+
+    def _step_cohesion(self):
+        from yade import O, Vector3
+        m = self.m_seed if self.m_seed else 0.0
+        F0 = self.coh_bond * m * 9.81
+        dr = self.coh_rupture
+        info = self._info
+        bodies = O.bodies
+        forces = {}
+
+        def push(bid, f):
+            forces[bid] = forces[bid] + f if bid in forces else f
+
+        live = {}
+        seed = self.seed_mat
+        for i in O.interactions.all(True):
+            i1, i2 = info(i.id1), info(i.id2)
+            n = i.geom.normal                       # from body 1 to body 2
+            f = n * F0
+            if i1[2] >= 0:
+                push(i.id1, f)                      # pulled towards body 2
+            if i2[2] >= 0:
+                push(i.id2, -f)
+            if i1[0] == seed and i2[0] == seed:
+                live[(i.id1, i.id2)] = ['ss', i1[1] + i2[1]]
+            else:                                   # seed-wall: remember the wall plane
+                sid, sgn = (i.id2, 1.0) if i2[0] == seed else (i.id1, -1.0)
+                nout = n * sgn                      # from the wall to the seed sphere
+                x = bodies[sid].state.pos
+                r = i2[1] if sgn > 0 else i1[1]
+                live[(i.id1, i.id2)] = ['sw', sid, nout, x.dot(nout) - r + i.geom.penetrationDepth, r]
+        bridges = {}
+        for key, st in list(self._coh_bridges.items()) + [(k, v) for k, v in getattr(self, '_coh_last', {}).items()
+                                                          if k not in live]:
+            if key in live or key in bridges:
+                continue
+            if st[0] == 'ss':
+                b1, b2 = bodies[key[0]], bodies[key[1]]
+                if b1 is None or b2 is None:
+                    continue
+                d = b2.state.pos - b1.state.pos
+                dist = d.norm()
+                s = dist - st[1]
+                if s >= dr or dist <= 0:
+                    self.coh_stats['bridges_ruptured'] += 1
+                    continue
+                u = d / dist
+                f = u * (F0 * max(0.0, 1.0 - max(s, 0.0) / dr))
+                if info(key[0])[2] >= 0:
+                    push(key[0], f)
+                if info(key[1])[2] >= 0:
+                    push(key[1], -f)
+            else:
+                b = bodies[st[1]]
+                if b is None:
+                    continue
+                s = b.state.pos.dot(st[2]) - st[4] - st[3]
+                if s >= dr:
+                    self.coh_stats['bridges_ruptured'] += 1
+                    continue
+                push(st[1], -st[2] * (F0 * max(0.0, 1.0 - max(s, 0.0) / dr)))
+            bridges[key] = st
+        self._coh_bridges = bridges
+        self._coh_last = live
+        setF = O.forces.setPermF
+        zero = Vector3(0, 0, 0)
+        for bid in self._coh_forced.difference(forces):
+            setF(bid, zero)
+        for bid, f in forces.items():
+            setF(bid, f)
+        self._coh_forced = set(forces)
 
     # -- per-contact PyRunners ------------------------------------------------------------------
     # Python costs ~1 us per real contact and call for the set-up check (hertz_mindlin) and ~8 us for the
@@ -752,6 +852,11 @@ class ContactLaw:
                 {k: self.calib.get(k) for k in ('template', 'signature', 'n_orientations', 'made_with', 'date')},
                 used=getattr(self, 'calib_note', None)),
             'warnings': list(self.warnings),
+            'cohesion': None if not getattr(self, 'coh_bond', 0) else {
+                'bond': self.coh_bond, 'force_per_contact_N': self.coh_bond * (self.m_seed or 0.0) * 9.81,
+                'rupture_m': self.coh_rupture, 'period': self.coh_period,
+                'model': 'constant pull at contact, linear decay to 0 at the rupture gap (PyRunner, setPermF)',
+                'bridges_ruptured': self.coh_stats['bridges_ruptured']},
         }
         if getattr(self, 't_ref', None):
             out['time_step'] = {'t_ref_s': self.t_ref, 'dt_factor': self.dt_factor, 'dt_s': self.t_ref * self.dt_factor,

@@ -112,6 +112,12 @@ CONTACT = {
                                    'sqrt(H/h0) of the seed clump (calibrated; clamped where unreachable)'),
     'krot': Param(1e-2, 0, 1e3, unit='N m/rad', doc='rolling spring stiffness before modulus_scale (both laws)'),
     'pair_fix_period': Param(1, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'),
+    # moisture cohesion (issue 6, contact_laws.py "cohesion"): off at 0, no cost then
+    'cohesion_bond': Param(0.0, 0, 10, doc='liquid-bridge attraction per contact as a multiple of the seed weight '
+                                            '(Bond number F/(m g)); 0: no cohesion'),
+    'cohesion_rupture': Param(2e-4, 0, 0.01, unit='m',
+                              doc='bridge rupture distance: after separation the pull falls linearly to 0 here'),
+    'cohesion_period': Param(1, 1, 1000, kind=int, doc='steps between the cohesion PyRunner calls (forces held)'),
     'linear_input': Param('stiffness_e', choices=('stiffness_e', 'kn_ks_cn_cs'),
                           doc='linear law: damping from e, or the given cn/cs'),
     'kn_seed_seed': Param(37.5e3, 0, 1e10, lo_open=True, unit='N/m', doc='linear: paper 2 Table 5 (height)'),
