@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: setup test test-fast demo geometry angle lift lift-trend clean help pb steepest bbd optimize validate calibration
+.PHONY: setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -15,6 +15,7 @@ help:
 	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json] - one cylinder lift setting, several fills"
 	@echo "make pb|steepest|bbd|optimize|validate [FIDELITY=smoke|quick|paper SOURCE=sim|paper|runs.csv JOBS=1]"
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
+	@echo "make bench [TIERS=smoke,quick REPEATS=3] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
 
 setup:
@@ -54,6 +55,12 @@ pb steepest bbd optimize validate calibration: setup
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)
+
+# Benchmark (issue 3/8): fresh runs one after the other, medians; results/bench/bench.{json,md}
+#   SCENES=lift TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2
+bench: setup
+	$(PY) -m seeddem.bench --scenes $(or $(SCENES),lift) --tiers $(or $(TIERS),smoke,quick) \
+	  --repeats $(or $(REPEATS),3) --threads $(or $(BENCH_THREADS),1)
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo
