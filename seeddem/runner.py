@@ -9,6 +9,7 @@ Parameters are validated (``yade_scripts/scene_params.py``) before YADE starts.
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -73,8 +74,41 @@ def _tail(path, n=3):
     return " | ".join(lines[-n:])
 
 
-def run_scene(script, params, workdir, threads=1, timeout=None, validate=True):
-    """Run one scene; return a RunResult (never raises for a failed simulation)."""
+# Fault classes of a failed run, from its reason (the first word the runner or the scene puts there), and
+# whether one automatic retry makes sense: a crash, a hang or a lost result may be transient (a killed
+# process, a full disk, a lost worker); NaN, an explosion, escaping seeds, bad input or a scene's own
+# verdict ("jammed", "not at rest", ...) come back identically with the same seed.
+RETRYABLE = ("crash", "timeout", "exit", "no_result", "unreadable", "interrupted", "worker")
+
+
+def fault_kind(reason):
+    """'crash' | 'timeout' | 'exit' | 'no_result' | 'unreadable' | 'nan' | 'explosion' | 'escaped' |
+    'input' | 'interrupted' | 'worker' | 'scene' (any other reason a scene gives) | '' (no reason)."""
+    r = (reason or "").strip().lower()
+    if not r:
+        return ""
+    for prefix, kind in (("crash", "crash"), ("timeout", "timeout"), ("exit status", "exit"),
+                         ("no result", "no_result"), ("result: unreadable", "unreadable"), ("nan", "nan"),
+                         ("explosion", "explosion"), ("escaped", "escaped"), ("parameter error", "input"),
+                         ("interrupted", "interrupted"), ("worker", "worker")):
+        if r.startswith(prefix):
+            return kind
+    return "scene"
+
+
+def retryable(reason):
+    return fault_kind(reason) in RETRYABLE
+
+
+_SETPRIV = shutil.which("setpriv")
+
+
+def run_scene(script, params, workdir, threads=1, timeout=None, validate=True, on_start=None, pdeathsig=False):
+    """Run one scene; return a RunResult (never raises for a failed simulation).
+
+    ``on_start(pid)`` is called once YADE has started (the run catalogue records the pid, so an orphan of a
+    killed runner can be found). ``pdeathsig=True`` starts YADE through util-linux ``setpriv --pdeathsig
+    KILL``, so YADE dies with the thread that started it (a SIGKILLed runner leaves no orphan)."""
     script = Path(script)
     if not script.is_absolute() and not script.exists():
         script = YADE_SCRIPTS / script
@@ -91,6 +125,8 @@ def run_scene(script, params, workdir, threads=1, timeout=None, validate=True):
     log_path = workdir / "yade.log"
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
     cmd = [YADE, f"-j{threads}", "-n", "-x", str(script.resolve()), str(params_path.resolve())]
+    if pdeathsig and _SETPRIV:
+        cmd = [_SETPRIV, "--pdeathsig", "KILL"] + cmd
     t0 = time.time()
     with open(log_path, "w") as log:
         log.write("$ " + " ".join(cmd) + "\n")
@@ -98,6 +134,13 @@ def run_scene(script, params, workdir, threads=1, timeout=None, validate=True):
         # own process group, so a timeout kills YADE and anything it started
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=str(workdir),
                                 env=env, start_new_session=True)
+        if on_start is not None:
+            try:
+                on_start(proc.pid)
+            except Exception as e:          # bookkeeping must never leave YADE running unattended
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+                raise e
         try:
             rc = proc.wait(timeout=timeout)
             timed_out = False
@@ -117,6 +160,8 @@ def run_scene(script, params, workdir, threads=1, timeout=None, validate=True):
             return rr
     if timed_out:
         rr.reason = f"timeout: no result after {timeout:.0f} s (killed)"
+    elif rc == 2 and data is None and "parameter error" in _tail(log_path, 5):
+        rr.reason = "parameter error: " + _tail(log_path, 1).split("parameter error:", 1)[-1].strip()
     elif rc != 0:
         if data and data.get("status") == "failed":
             rr.reason = data.get("reason", "failed")
