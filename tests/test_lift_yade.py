@@ -53,8 +53,9 @@ def test_smoke_lift_is_static_before_lift_and_when_measured(smoke_lift):
     assert fill[-1][2] < thr < max(row[2] for row in fill)     # it moved, then it settled
     assert rest[-1][2] < thr
     assert res["phases"]["fill"]["end"] == "criterion" and res["phases"]["rest"]["end"] == "criterion"
-    # energy terms are recorded (O.trackEnergy) along the run
-    assert "gravWork" in tr[-1][6] and "kinetic" in tr[-1][6], tr[-1][6]
+    # energy terms are recorded (O.trackEnergy) along the fill (track_energy='fill': only there)
+    assert "gravWork" in fill[-1][6] and "kinetic" in fill[-1][6], fill[-1][6]
+    assert res["params"]["track_energy"] == "fill" and rest[-1][6] == {}
     # fill: no external work, so kinetic + stored + dissipated must not exceed gravity's work
     # (a positive total is energy injected by the law); the books close to a few per cent
     bal = res["energy_balance"]

@@ -148,7 +148,7 @@ def _step_state(phase):
     ke = 0.5 * v2 / max(1, n)
     rise = cone_rise()
     trace.append([O.time, phase, ke, vmax, rise, len(O.interactions),
-                  {k: float(e) for k, e in O.energy.items()}])
+                  {k: float(e) for k, e in O.energy.items()} if O.trackEnergy else {}])
     if not (math.isfinite(ke) and math.isfinite(vmax)):
         fail(P, 'nan: non-finite velocities at t=%.4f s (%s)' % (O.time, phase), trace=trace[-20:])
     if vmax > P['explode_speed']:
@@ -212,6 +212,10 @@ fill_energy.update(law_energy())
 energy_balance = {'fill_terms_J': fill_energy, 'fill_total_J': sum(fill_energy.values()),
                   'fill_total_rel': sum(fill_energy.values()) / max(1e-30, abs(fill_energy.get('gravWork', 0.0))),
                   'law_books_energy': any(k not in ('gravWork', 'kinetic') for k in fill_energy)}
+if P['track_energy'] == 'fill':    # the balance is taken; the energy books cost ~9 % of a step
+    O.trackEnergy = False
+    for law in energy_laws:
+        law.calcEnergy = False
 if fill_end != 'criterion':
     fail(P, 'fill not static: kinetic energy per seed %.2e J above %.2e J after %.2f s'
          % (trace[-1][2], ke_static, O.time), trace=trace)

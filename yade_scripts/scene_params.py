@@ -151,6 +151,9 @@ LIFT = {
     'max_lift': Param(0.15, 0, 1, lo_open=True, unit='m', doc='jammed if seeds remain after this rise'),
     'rest_min_time': Param(0.1, 0, None, unit='s', doc='after the lift: at least this long'),
     'rest_max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='after the lift: fail after'),
+    'track_energy': Param('fill', choices=('fill', 'all'),
+                          doc='O.trackEnergy and the law energies during the fill only (its balance is '
+                              'checked; ~9 % of the step cost) or during the whole run'),
 }
 
 SCENES = {
