@@ -23,6 +23,18 @@ _VALUES = {
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
                   'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 10},
     },
+    # the fluted-wheel seed meter of paper 2 (fluted_wheel.py): box load, clump template, stiffness softening
+    # of paper 2's linear springs (kn x modulus_scale, cn x sqrt(modulus_scale): the damping ratio is kept),
+    # start-up and measuring window in wheel revolutions. BENCHMARKS.md, "Fluted-wheel metering".
+    'fluted_wheel': {
+        'smoke': {'n_seeds': 250, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.001,
+                  'dt_factor': 4.0, 'startup_revs': 0.25, 'measure_revs': 0.4, 'fill_min_time': 0.1,
+                  'fill_max_time': 0.5, 'fill_rest_speed': 0.1, 'pair_fix_period': 10},
+        'quick': {'n_seeds': 600, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.01,
+                  'dt_factor': 3.0, 'startup_revs': 0.5, 'measure_revs': 1.0, 'pair_fix_period': 10},
+        'paper': {'n_seeds': 1000, 'template': 'geometry/templates/paper2_paper.json', 'modulus_scale': 1.0,
+                  'dt_factor': 2.0, 'startup_revs': 0.5, 'measure_revs': 2.0, 'pair_fix_period': 1},
+    },
     'drop_pile': {
         'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.001},
         'quick': {'template': 'geometry/templates/paper1_fit8.json', 'modulus_scale': 0.03},

@@ -156,7 +156,95 @@ LIFT = {
                               'checked; ~9 % of the step cost) or during the whole run'),
 }
 
+# The fluted-wheel seed meter of paper 2 (issue 5; fluted_wheel.py, layout in fluted_device.py).
+# Paper 2's linear spring-dashpot (Tables 5-6: kn, ks, cn, cs) by default; seed-seed friction is not in
+# paper 2, so paper 1's calibrated buckwheat value (0.51) is used.
+import fluted_device  # noqa: E402  (stdlib-only sibling)
+
+FLUTED_WHEEL = {
+    'template': Param('geometry/templates/paper2_fit8.json', kind=str, doc='clump template JSON (paper-2 seed)'),
+    'n_seeds': Param(600, 10, 20000, kind=int,
+                     doc='seed load of the box: the factory tops the box up to this count all run long'),
+    'wheel_speed_rpm': Param(47.85, 0, 300, lo_open=True, unit='r/min',
+                             doc='wheel speed (paper 2: 24.25-55.67; 3.79 g/s at 47.85)'),
+    'wheel_diameter': Param(0.060, 0.01, 0.5, unit='m', doc='d_w (paper 2: 60 mm)'),
+    'wheel_length': Param(0.020, 0.002, 0.5, unit='m', doc='working length L_w (paper 2: 20 mm)'),
+    'groove_radius': Param(0.003, 0, 0.05, lo_open=True, unit='m',
+                           doc='r_w (paper 2: 2 / 3 mm); below half the tooth pitch pi d_w/(2 z_w)',
+                           hint='a value in mm must be multiplied by 1e-3'),
+    'groove_count': Param(20, 1, 200, kind=int, doc='z_w (paper 2: 16 / 20)'),
+    'groove_segments': Param(24, 2, 200, kind=int, doc='facets per groove arc'),
+    'land_segment_deg': Param(1.5, 0.05, 30, unit='deg', doc='largest facet angle on the lands'),
+    'box_height': Param(0.080, 0.01, 1, unit='m', doc='box top above the wheel axis'),
+    'seal_gap': Param(0.001, 0, 0.02, unit='m', doc='gap between the wheel and the box wall on the seal side'),
+    'brush_angle_deg': Param(40.0, 5, 80, unit='deg', doc='brush position from the top towards the outlet'),
+    'brush_gap': Param(0.0005, 0, 0.02, unit='m', doc='gap between the brush tip and the lands'),
+    'brush_tilt_deg': Param(30.0, 0, 60, unit='deg', doc='brush outer end leaning downstream (0: radial)'),
+    'brush_stiffness': Param(0.2, 0, 1, lo_open=True,
+                             doc='linear law: brush contact stiffness (kn, ks) as a fraction of kn/ks_seed_wall '
+                                 '(the bristles bend; the brush table entry is soft for hertz_mindlin too)'),
+    'brush_length': Param(0.012, 0.001, 0.2, unit='m', doc='radial length of the brush strip'),
+    'brush_thickness': Param(0.004, 0.0005, 0.05, unit='m', doc='thickness of the brush strip'),
+    'outlet_gap': Param(0.010, 0.001, 0.2, unit='m', doc='outlet casing clearance beside the wheel'),
+    'outlet_depth': Param(0.015, 0.001, 0.5, unit='m', doc='casing (seed-tube connector) below the wheel'),
+    'monitor_offset': Param(0.010, 0.001, 0.5, unit='m', doc='counting plane below the outlet'),
+    'max_facet': Param(0.010, 0.001, 0.5, unit='m', doc='largest facet edge on the walls'),
+    'device_dir': Param('', kind=str, doc='load the device from the STL files of seeddem.metering_geometry in '
+                                          'this directory (ymport.stl); empty: facets built from the parameters'),
+    'wheel_material': Param('aluminium', choices=WALL_MATERIALS, doc='wheel material (contact_laws.WALLS)'),
+    'brush_material': Param('brush', choices=WALL_MATERIALS, doc='brush material (paper 2: "seed brush")'),
+    'dt_factor': Param(3.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
+    'startup_revs': Param(0.5, 0, 100, unit='rev', doc='start-up after the wheel starts, excluded from the rate'),
+    'measure_revs': Param(1.0, 0, 1000, lo_open=True, unit='rev', doc='measuring window'),
+    'n_subwindows': Param(8, 2, 1000, kind=int, doc='sub-windows of the measuring window for sd and CV'),
+    'count_interval': Param(0.002, 0, 0.1, lo_open=True, unit='s', doc='counting plane checked this often'),
+    'factory_interval': Param(0.02, 0, 1, lo_open=True, unit='s', doc='box top-up checked this often'),
+    'fill_min_time': Param(0.15, 0, 10, unit='s', doc='fill before the wheel starts: at least this long'),
+    'fill_max_time': Param(1.0, 0, 20, lo_open=True, unit='s', doc='fill: start the wheel after this at the latest'),
+    'fill_rest_speed': Param(0.05, 0, None, lo_open=True, unit='m/s', doc='fill settled below this rms speed'),
+    'explode_speed': Param(5.0, 0, None, lo_open=True, unit='m/s', doc='fail as exploded above'),
+    'snapshot': Param(True, kind=bool, doc='write the seed positions mid-window (<result>_snapshot.csv)'),
+}
+_FW_CONTACT = dict(CONTACT, law=Param('linear', choices=LAWS, doc='contact law (paper 2: linear)'),
+                   linear_input=Param('kn_ks_cn_cs', choices=('stiffness_e', 'kn_ks_cn_cs'),
+                                      doc='linear law: paper 2 Tables 5-6 dashpots (default), or damping from e'),
+                   wall_material=Param('plexiglass', choices=WALL_MATERIALS, doc='box, outlet and side walls'),
+                   e_seed_seed=Param(0.22, 0, 1, lo_open=True, doc='restitution seed-seed (paper 2 Table 3, pile)'),
+                   mus_seed_seed=Param(0.51, 0, 2, doc='static friction seed-seed (paper 1 calibrated D)'),
+                   pair_fix_period=Param(10, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'))
+
+
+def _template_volume_reach(path):
+    """(mesh volume m^3, bounding radius m) of a clump template JSON (stdlib)."""
+    import json
+    import os
+    if not os.path.isabs(path) and not os.path.exists(path):
+        path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), path)
+    try:
+        with open(path) as f:
+            t = json.load(f)
+        reach = max(math.sqrt(x * x + y * y + z * z) + r for x, y, z, r in t['spheres'])
+        return float(t['mesh']['volume_m3']), reach
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ParamError('template', 'cannot read the clump template %s (%s)' % (path, e))
+
+
+def _check_fluted_wheel(P):
+    """Cross-field checks of the metering device before YADE starts (fluted_device.py)."""
+    try:
+        d = fluted_device.check(P)
+        vol, reach = _template_volume_reach(P['template'])
+        fluted_device.check_load(d, P['n_seeds'], vol, reach)
+    except fluted_device.DeviceError as e:
+        raise ParamError(e.field, e.message)
+    return P
+
+
+POST_CHECKS = {'fluted_wheel': _check_fluted_wheel}
+
 SCENES = {
+    # the fluted-wheel seed meter of paper 2 (metering rate)
+    'fluted_wheel': dict(COMMON, **_FW_CONTACT, **FLUTED_WHEEL),
     # the bottomless conical-cylinder lift of paper 1 (repose angle).
     'cylinder_lift': dict(COMMON, **CONTACT, **LIFT),
     # one clump per template: mass and inertia as YADE holds them (seed model test).
@@ -236,4 +324,6 @@ def validate(scene, given):
     merged = defaults(scene)
     merged.update(fidelity.tier_values(scene, tier))
     merged.update(given)
-    return {k: spec[k].check(k, v) for k, v in merged.items()}
+    out = {k: spec[k].check(k, v) for k, v in merged.items()}
+    post = POST_CHECKS.get(scene)
+    return post(out) if post else out
