@@ -42,7 +42,8 @@ def connect(scheduler=None):
 
 
 def _portable(script):
-    script = Path(script).resolve()
+    from .catalogue import resolve_script
+    script = resolve_script(script)
     try:
         return str(script.relative_to(PROJECT_ROOT))
     except ValueError:

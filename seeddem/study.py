@@ -154,6 +154,7 @@ def prepare_runs(script, runs, study_dir, validate=True):
     codes = {}
     out = []
     for name, sc, params, full in checked:
+        sc = catmod.resolve_script(sc)
         code = codes.get(str(sc)) or codes.setdefault(str(sc), catmod.code_version(sc))
         key, comp = catmod.run_key(sc, full, yade=yv, code=code)
         out.append(_Run(name, sc, params, full, key, comp, study_dir / "runs" / name, params_hash(sc, params)))
@@ -406,3 +407,54 @@ def study_table(results, columns, path=None):
     if path:
         atomic_write_text(path, text)
     return text
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+
+def load_runs(path):
+    """Runs from a JSON file ([{"name": ..., "params": {...}}, ...] or {name: params}) or a yade-batch table."""
+    path = Path(path)
+    if path.suffix == ".json":
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as e:
+            raise InputError("runs", f"cannot read {path} ({e})") from None
+        if isinstance(data, dict):
+            return [(k, v) for k, v in data.items()]
+        if isinstance(data, list) and all(isinstance(d, dict) and "name" in d for d in data):
+            return [(d["name"], d.get("params", {})) for d in data]
+        raise InputError("runs", f"{path}: must be a list of {{'name', 'params'}} or a {{name: params}} table")
+    from . import doe
+    return [(str(r["description"]), dict(r)) for r in doe.read_run_table(path)]
+
+
+def main(argv=None):
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m seeddem.study",
+                                 description="run a study (a table of runs of one scene) through the run catalogue")
+    ap.add_argument("script", help="scene script (yade_scripts/NAME.py or a path)")
+    ap.add_argument("runs", help="runs: JSON ([{name, params}] or {name: params}) or a yade-batch table")
+    ap.add_argument("--study", required=True, help="study directory (runs land in STUDY/runs/<name>/)")
+    ap.add_argument("--jobs", type=int, default=None, help="parallel runs (default: one per core / worker thread)")
+    ap.add_argument("--threads", type=int, default=None, help="YADE threads per run (default $THREADS or 1)")
+    ap.add_argument("--timeout", type=float, default=None, help="wall-clock limit per run (s)")
+    ap.add_argument("--runner", choices=("local", "dask", "batch"), default=None)
+    ap.add_argument("--scheduler", default=None, help="Dask scheduler address or scheduler file")
+    ap.add_argument("--catalogue", default=None, help="catalogue file (default results/catalogue.sqlite)")
+    ap.add_argument("--no-validate", action="store_true", help="skip the scene parameter schema")
+    ap.add_argument("--table-columns", default="", help="comma-separated result keys for STUDY/table.csv")
+    a = ap.parse_args(argv)
+    try:
+        runs = load_runs(a.runs)
+        res = run_study(a.script, runs, a.study, jobs=a.jobs, threads=a.threads, timeout=a.timeout,
+                        runner=a.runner, scheduler=a.scheduler, catalogue=a.catalogue, validate=not a.no_validate)
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if a.table_columns:
+        study_table(res, [c for c in a.table_columns.split(",") if c], Path(a.study) / "table.csv")
+    return 0 if all(r.ok for r in res.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,189 @@
+"""Studies at scale against real YADE (issue 7): a SIGKILLed runner resumes without losing or double-counting
+a run, the Dask runner gives the local runner's results, every injected fault is recorded with its reason
+while the rest of the study completes, and yade-batch runs the same table.
+
+The study: 8 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 6 orientations
+per run (a few seconds each), seeds 101-108. One YADE at a time except in the Dask test (2 workers).
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from seeddem.catalogue import Catalogue
+from seeddem.runner import fault_kind
+from seeddem.study import run_study, study_table, summary_text
+from conftest import ROOT, requires_yade
+
+SCENE = "single_drop.py"
+FAULTS = Path(__file__).parent / "yade_faults"
+COLUMNS = ["e_rebound_mean", "e_rebound_sd", "e_velocity_mean", "steps_total", "n_drops", "params.seed"]
+PY = sys.executable
+
+
+def drop_runs(n=8):
+    return [(f"d{k:02d}", {"fidelity": "smoke", "n_orientations": 6, "seed": 100 + k}) for k in range(1, n + 1)]
+
+
+@pytest.fixture(scope="module")
+def baseline(tmp_path_factory):
+    """The uninterrupted local study (1 job): its table is the reference of the other tests."""
+    d = tmp_path_factory.mktemp("baseline")
+    t0 = time.time()
+    res = run_study(SCENE, drop_runs(), d / "study", jobs=1, timeout=300, catalogue=d / "cat.sqlite", log=None)
+    assert all(r.ok for r in res.values()), {n: r.reason for n, r in res.items() if not r.ok}
+    return {"table": study_table(res, COLUMNS), "results": res, "wall": time.time() - t0}
+
+
+def _start_runner(study, runs_file, cat, log):
+    return subprocess.Popen([PY, "-m", "seeddem.study", SCENE, str(runs_file), "--study", str(study), "--jobs", "1",
+                             "--timeout", "300", "--catalogue", str(cat), "--table-columns", ",".join(COLUMNS)],
+                            cwd=str(ROOT), stdout=log, stderr=subprocess.STDOUT)
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    st = Path(f"/proc/{pid}/stat")
+    return st.exists() and st.read_text().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@requires_yade
+def test_sigkilled_runner_resumes_every_run_done_exactly_once(tmp_path, baseline):
+    runs_file = tmp_path / "runs.json"
+    runs_file.write_text(json.dumps([{"name": n, "params": p} for n, p in drop_runs()]))
+    study, cat_path = tmp_path / "study", tmp_path / "cat.sqlite"
+    with open(tmp_path / "runner1.log", "w") as log:
+        proc = _start_runner(study, runs_file, cat_path, log)
+        # wait until 3 runs are done and the 4th is running in YADE, then kill the runner outright
+        deadline = time.time() + 240
+        victim = None
+        while time.time() < deadline and proc.poll() is None:
+            if cat_path.exists():
+                rows = Catalogue(cat_path).study_rows(study.resolve())
+                done = [r for r in rows if r["status"] == "done"]
+                running = [r for r in rows if r["status"] == "running" and r["yade_pid"]]
+                if len(done) >= 3 and running:
+                    victim = running[0]
+                    break
+            time.sleep(0.2)
+        assert victim is not None, (tmp_path / "runner1.log").read_text()
+        time.sleep(0.5)                                     # YADE well into the run
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    time.sleep(0.5)
+    assert not _alive(victim["yade_pid"]), "the killed runner's YADE is still running"
+    cat = Catalogue(cat_path)
+    before = {r["name"]: r["status"] for r in cat.study_rows(study.resolve())}
+    assert before[victim["name"]] == "running" and 3 <= list(before.values()).count("done") < 8
+
+    with open(tmp_path / "runner2.log", "w") as log:
+        proc2 = _start_runner(study, runs_file, cat_path, log)
+        assert proc2.wait(timeout=300) == 0, (tmp_path / "runner2.log").read_text()
+    log2 = (tmp_path / "runner2.log").read_text()
+    n_before = list(before.values()).count("done")
+    assert f"8 runs, {n_before} already done, {8 - n_before} to run" in log2
+
+    rows = cat.study_rows(study.resolve())
+    assert len(rows) == 8 and all(r["status"] == "done" for r in rows)
+    for r in rows:
+        att = cat.attempts(r["key"])
+        assert [a["status"] for a in att].count("done") == 1, (r["name"], att)      # done exactly once
+        if before[r["name"]] == "done":
+            assert r["attempts"] == 1                                                 # never recomputed
+    victim_att = cat.attempts(victim["key"])
+    assert [a["status"] for a in victim_att] == ["interrupted", "done"]
+    for name, _ in drop_runs():                                    # no truncated or stray result file
+        wd = study / "runs" / name
+        data = json.loads((wd / "result.json").read_text())
+        assert data["status"] == "done"
+        assert not [f for f in wd.iterdir() if f.name.endswith(".tmp")]
+    assert (study / "table.csv").read_text() == baseline["table"]
+
+
+@requires_yade
+def test_dask_runner_on_local_two_worker_cluster_matches_local_runner(tmp_path, baseline):
+    from distributed import Client, LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        t0 = time.time()
+        res = run_study(SCENE, drop_runs(), tmp_path / "study", client=client, timeout=300,
+                        catalogue=tmp_path / "cat.sqlite", log=None)
+        wall = time.time() - t0
+    assert all(r.ok for r in res.values()), {n: r.reason for n, r in res.items() if not r.ok}
+    assert study_table(res, COLUMNS) == baseline["table"]
+    rows = Catalogue(tmp_path / "cat.sqlite").study_rows((tmp_path / "study").resolve())
+    assert {r["runner"] for r in rows} == {"dask"} and all(r["status"] == "done" for r in rows)
+    for name, _ in drop_runs():                                    # the client wrote the files back
+        wd = tmp_path / "study" / "runs" / name
+        assert json.loads((wd / "result.json").read_text())["status"] == "done"
+        assert "ran on Dask worker" in (wd / "yade.log").read_text()
+    print(f"dask 2 workers: {wall:.1f} s for 8 runs; local 1 job: {baseline['wall']:.1f} s")
+
+
+@requires_yade
+def test_injected_faults_are_recorded_with_reason_and_the_rest_completes(tmp_path):
+    ok = {"fidelity": "smoke", "n_orientations": 4}
+    runs = [
+        ("ok1", dict(ok, seed=1), ROOT / "yade_scripts" / SCENE),
+        ("exit", {}, FAULTS / "fault_exit.py"),
+        ("segv", {}, FAULTS / "fault_segv.py"),
+        ("hang", {}, FAULTS / "fault_sleep.py"),
+        ("nan", {}, FAULTS / "fault_nan.py"),
+        ("explode", {}, FAULTS / "fault_explode.py"),
+        ("escape", {"seed": 3}, FAULTS / "fault_escape.py"),
+        ("ok2", dict(ok, seed=2), ROOT / "yade_scripts" / SCENE),
+    ]
+    cat_path = tmp_path / "cat.sqlite"
+    res = run_study(SCENE, runs, tmp_path / "study", jobs=1, timeout=8, catalogue=cat_path, validate=False, log=None)
+    want = {  # run: (reason text, fault class, attempts: transient faults are retried once, deterministic not)
+        "exit": ("exit status 5", "exit", 2),
+        "segv": ("killed by signal 11", "crash", 2),
+        "hang": ("timeout: no result after 8 s", "timeout", 2),
+        "nan": ("nan: the result contains NaN", "nan", 1),
+        "explode": ("explosion: kinetic energy grew without bound", "explosion", 1),
+        "escape": ("escaped: ", "escaped", 1),
+    }
+    assert res["ok1"].ok and res["ok2"].ok and res["ok1"].result["n_drops"] == 4
+    cat = Catalogue(cat_path)
+    rows = {r["name"]: r for r in cat.study_rows((tmp_path / "study").resolve())}
+    for name, (text, kind, attempts) in want.items():
+        r = res[name]
+        assert not r.ok and r.result is None and text in r.reason, (name, r.reason)
+        assert fault_kind(r.reason) == kind
+        row = rows[name]
+        assert row["status"] == "failed" and row["fault"] == kind and row["attempts"] == attempts, (name, row)
+        assert text in row["reason"] and Path(row["log_path"]).exists()
+    assert rows["ok1"]["status"] == rows["ok2"]["status"] == "done"
+    summary = summary_text(tmp_path / "study", res)
+    assert "8 runs, 2 done, 6 failed" in summary
+    for name, (text, kind, _) in want.items():
+        assert f"FAILED {name} [{kind}]" in summary
+    study = json.loads((tmp_path / "study" / "study.json").read_text())
+    assert {r["name"]: r["fault"] for r in study["runs"] if r["status"] == "failed"} == \
+        {n: w[1] for n, w in want.items()}
+    # failed runs never carry a result into an analysis table
+    table = study_table(res, ["e_rebound_mean"]).splitlines()
+    assert [line.split(",")[1] for line in table[1:]].count("done") == 2
+    assert all(line.split(",")[2] == "" for line in table[1:] if ",failed," in line)
+
+
+@requires_yade
+def test_yade_batch_runs_the_study_table_with_the_same_results(tmp_path, baseline):
+    runs = drop_runs()[:2]
+    res = run_study(SCENE, runs, tmp_path / "study", jobs=1, runner="batch", timeout=300,
+                    catalogue=tmp_path / "cat.sqlite", log=None)
+    assert all(r.ok for r in res.values()), {n: r.reason for n, r in res.items()}
+    ref = baseline["table"].splitlines()
+    assert study_table(res, COLUMNS).splitlines() == ref[:3]
+    assert (tmp_path / "study" / "batch.table").read_text().count("'smoke'") == 2
+    rows = Catalogue(tmp_path / "cat.sqlite").study_rows((tmp_path / "study").resolve())
+    assert {r["runner"] for r in rows} == {"batch"}
