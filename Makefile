@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -17,6 +17,10 @@ help:
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
 	@echo "make bench [TIERS=smoke,quick REPEATS=3] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
+	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
+	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
+	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
+	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
 
 setup:
 	@./scripts/setup.sh
@@ -67,3 +71,22 @@ demo: setup
 
 clean:
 	rm -rf results/demo .pytest_cache
+
+# Runs at scale (issue 7): every study target runs through the run catalogue (results/catalogue.sqlite,
+# seeddem/catalogue.py); RUNNER=local|dask|batch, SCHEDULER=tcp://host:8786 and THREADS= reach every study
+# target through the environment (seeddem/study.py reads them).
+status: setup
+	@$(PY) -m seeddem.catalogue status $(if $(STUDY),--study $(STUDY)) $(if $(ALL),--all)
+
+study: setup
+	@test -n "$(SCENE)" -a -n "$(RUNS)" -a -n "$(STUDY)" || { echo "usage: make study SCENE=drop_pile.py RUNS=runs.json STUDY=results/my_study [JOBS=2]"; exit 2; }
+	$(PY) -m seeddem.study $(SCENE) $(RUNS) --study $(STUDY) $(if $(filter-out 1,$(JOBS)),--jobs $(JOBS)) \
+	  $(if $(THREADS),--threads $(THREADS)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(if $(RUNNER),--runner $(RUNNER)) \
+	  $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+
+check-input: setup
+	@test -n "$(KIND)" -a -n "$(FILE)" || { echo "usage: make check-input KIND=params|factors|table|template|observations FILE=path [SCENE=name]"; exit 2; }
+	@$(PY) -m seeddem.validation $(KIND) $(FILE) $(if $(SCENE),--scene $(SCENE))
+
+bench-runner: setup
+	$(PY) -m seeddem.bench_runner --runs $(or $(RUNS),8) --jobs $(or $(filter-out 1,$(JOBS)),2)
