@@ -66,10 +66,38 @@ def _fit_circle(xz):
     return np.array([cx, cz]), float(np.sqrt(c + cx * cx + cz * cz))
 
 
+def section_loop(mesh, y):
+    """The closed outline of ``mesh`` cut by the plane y = const, as ordered (x, z) points (the cut's
+    segments chained end to end)."""
+    seg = trimesh.intersections.mesh_plane(mesh, plane_normal=[0, 1, 0], plane_origin=[0, y, 0])
+    if len(seg) == 0:
+        raise InputError("mesh", f"the plane y = {y} does not cut the wheel")
+    key = lambda p: (round(p[0], 10), round(p[2], 10))
+    nxt = {}
+    for a, b in seg:
+        nxt.setdefault(key(a), []).append(key(b))
+        nxt.setdefault(key(b), []).append(key(a))
+    first = key(seg[0][0])
+    loop, prev, cur = [first], None, first
+    while True:
+        cand = [q for q in nxt[cur] if q != prev]
+        if not cand:
+            break
+        prev, cur = cur, cand[0]
+        if cur == first:
+            break
+        loop.append(cur)
+    # keep the cut's points that are mesh vertices (x, z): the others are where the cut crosses a quad's
+    # diagonal, mid-way along a profile edge
+    vk = {key(p) for p in np.asarray(mesh.vertices)}
+    return np.array([p for p in loop if p in vk], float)
+
+
 def wheel_checks(wheel, params=None):
     """Checks of a wheel mesh (metres, axis along y through the origin) from the mesh itself:
-    closed surface, groove count and radii (circle fits to the vertices below the rim), groove volume
-    per revolution against the analytic z_w (pi r_w^2 / 2) L_w."""
+    closed surface, groove count and radii (circle fits to the runs of vertices below the rim along the
+    mid-length cut), groove volume per revolution (pi R^2 L - mesh volume - the lands' facet slivers)
+    against the analytic z_w (pi r_w^2 / 2) L_w."""
     d = device_params(params)
     v = np.asarray(wheel.vertices)
     xz = v[:, [0, 2]]
@@ -77,26 +105,25 @@ def wheel_checks(wheel, params=None):
     R = float(rho.max())
     y0, y1 = float(v[:, 1].min()), float(v[:, 1].max())
     L = y1 - y0
-    cap = np.unique(np.round(xz[np.abs(v[:, 1] - y0) < 1e-9], 12), axis=0)
-    cap = cap[np.hypot(cap[:, 0], cap[:, 1]) > 1e-9]            # drop the cap's fan centre
-    rc = np.hypot(cap[:, 0], cap[:, 1])
-    ang = np.arctan2(cap[:, 1], cap[:, 0])
-    order = np.argsort(ang)
-    ang, rc, cap = ang[order], rc[order], cap[order]
+    loop = section_loop(wheel, 0.5 * (y0 + y1))                 # (x, z) around the wheel, in order
+    rc = np.hypot(loop[:, 0], loop[:, 1])
     inside = rc < R * (1 - 1e-6)
-    # runs of consecutive below-rim vertices around the circle = grooves
-    groups, cur = [], []
-    for i in range(len(ang)):
-        if inside[i]:
-            cur.append(i)
-        elif cur:
+    if inside.all() or not inside.any():
+        groups = [list(range(len(loop)))] if inside.all() else []
+    else:
+        start = int(np.argmax(~inside))                           # walk the loop from a rim point
+        order = [(start + i) % len(loop) for i in range(len(loop))]
+        groups, cur = [], []
+        for i in order:
+            if inside[i]:
+                cur.append(i)
+            elif cur:
+                groups.append(cur)
+                cur = []
+        if cur:
             groups.append(cur)
-            cur = []
-    if cur:
-        if groups and inside[0]:
-            groups[0] = cur + groups[0]
-        else:
-            groups.append(cur)
+    cap = loop
+    ang = loop[:, 0]
     radii, centre_r = [], []
     for g in groups:
         # the groove's rim corners belong to its circle too: the neighbours on the rim
@@ -104,7 +131,15 @@ def wheel_checks(wheel, params=None):
         c, r = _fit_circle(cap[idx])
         radii.append(r)
         centre_r.append(float(np.hypot(*c)))
-    v_groove = math.pi * R * R * L - float(wheel.volume)
+    # groove volume below the rim circle: the cylinder minus the mesh, less the slivers between the rim
+    # circle and the lands' chords (consecutive rim vertices), which are faceting, not grooves
+    sliver = 0.0
+    for i in range(len(loop)):
+        j = (i + 1) % len(loop)
+        if not inside[i] and not inside[j]:
+            dl = abs(math.atan2(loop[i, 0] * loop[j, 1] - loop[i, 1] * loop[j, 0], loop[i] @ loop[j]))
+            sliver += 0.5 * R * R * (dl - math.sin(dl))
+    v_groove = math.pi * R * R * L - float(wheel.volume) - sliver * L
     v_analytic = FD.groove_volume_per_rev(d)
     v_exact = FD.groove_volume_per_rev(d, exact=True)
     return {

@@ -27,13 +27,16 @@ _VALUES = {
     # of paper 2's linear springs (kn x modulus_scale, cn x sqrt(modulus_scale): the damping ratio is kept),
     # start-up and measuring window in wheel revolutions. BENCHMARKS.md, "Fluted-wheel metering".
     'fluted_wheel': {
-        'smoke': {'n_seeds': 250, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.001,
-                  'dt_factor': 4.0, 'startup_revs': 0.25, 'measure_revs': 0.4, 'fill_min_time': 0.1,
-                  'fill_max_time': 0.5, 'fill_rest_speed': 0.1, 'pair_fix_period': 10},
-        'quick': {'n_seeds': 600, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.01,
-                  'dt_factor': 3.0, 'startup_revs': 0.5, 'measure_revs': 1.0, 'pair_fix_period': 10},
+        # groove arcs of 12 facets (0.8 mm wide at r_w 3 mm): a seed member touches fewer facets at once, whose
+        # dashpots (Table 6) add up and limit the stable time step; dt_factor 4 with 24 facets blew up
+        'smoke': {'n_seeds': 200, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.001,
+                  'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.25, 'measure_revs': 0.4,
+                  'fill_min_time': 0.1, 'fill_max_time': 0.5, 'fill_rest_speed': 0.1, 'pair_fix_period': 10},
+        'quick': {'n_seeds': 400, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.003,
+                  'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.4, 'measure_revs': 1.5,
+                  'fill_max_time': 0.6, 'pair_fix_period': 10},
         'paper': {'n_seeds': 1000, 'template': 'geometry/templates/paper2_paper.json', 'modulus_scale': 1.0,
-                  'dt_factor': 2.0, 'startup_revs': 0.5, 'measure_revs': 2.0, 'pair_fix_period': 1},
+                  'dt_factor': 2.0, 'startup_revs': 0.5, 'measure_revs': 3.0, 'pair_fix_period': 1},
     },
     'drop_pile': {
         'smoke': {'template': 'geometry/templates/paper1_fit4.json', 'modulus_scale': 0.001},
