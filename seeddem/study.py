@@ -196,7 +196,8 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
               wait_poll_s=2.0):
     """runs: list of (name, params) or (name, params, script). Returns {name: RunResult} in the given order.
 
-    ``jobs``: parallel runs (None: one per core, or the Dask cluster's worker threads); ``threads``: YADE
+    ``jobs``: parallel runs (None: one per core; ignored by the Dask runner, which submits every run and
+    lets the scheduler queue them, unless ``$JOBS`` is set); ``threads``: YADE
     threads per run (None: ``$THREADS`` or 1); ``catalogue``: path of the SQLite catalogue (default
     ``$SEEDDEM_CATALOGUE`` or ``results/catalogue.sqlite``); ``retries``: automatic retries of a retryable
     fault; ``validate=False`` skips the parameter schema (scripts that are not scenes, e.g. test faults)."""
@@ -227,14 +228,20 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
         from .distributed import connect
         client = connect(scheduler)
         close_client = True
-    if jobs is None:
-        jobs = (sum(client.nthreads().values()) if runner == "dask" else default_jobs(threads))
+    if runner == "dask":
+        # the scheduler queues the tasks: submit them all (a cluster may still be growing, e.g. dask-jobqueue),
+        # unless $JOBS limits how many run at once
+        jobs = _env_int("JOBS", 0) or min(len(todo) or 1, 512)
+    elif jobs is None:
+        jobs = default_jobs(threads)
     jobs = max(1, int(jobs))
     owner = catmod.this_owner()
-    prog = Progress(log, len(items), len(out), jobs)
+    conc = max(1, sum(client.nthreads().values())) if runner == "dask" else jobs
+    prog = Progress(log, len(items), len(out), conc)
     if log:
         where = {"local": f"{jobs} local job(s) x {threads} thread(s)",
-                 "dask": f"Dask {getattr(client, 'scheduler', None) and client.scheduler.address}, {jobs} task(s) at once",
+                 "dask": f"Dask scheduler {client.scheduler.address if client.scheduler else '?'}, "
+                        f"{sum(client.nthreads().values())} worker thread(s), up to {jobs} task(s) submitted",
                  "batch": f"yade-batch -j{jobs}"}[runner]
         print(f"study {study_dir}: {len(items)} runs, {len(out)} already done, {len(todo)} to run; {where}; "
               f"catalogue {cat.path}", file=log, flush=True)
