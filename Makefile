@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -17,6 +17,8 @@ help:
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
 	@echo "make bench [TIERS=smoke,quick REPEATS=3] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
+	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
+	@echo "                 - paper 2's fluted-wheel metering studies (results/metering-<study>/<tier>/)"
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
 	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
@@ -65,6 +67,21 @@ lift-trend: setup
 bench: setup
 	$(PY) -m seeddem.bench --scenes $(or $(SCENES),lift) --tiers $(or $(TIERS),smoke,quick) \
 	  --repeats $(or $(REPEATS),3) --threads $(or $(BENCH_THREADS),1)
+
+# Paper 2's fluted-wheel metering (issue 5, seeddem/metering.py): results/metering-<study>/<tier>/ (make metering:
+# results/metering/<tier>/{l4,supplementary,speed}/). SOURCE=paper analyses paper 2's own tables; SET="name=value ..."
+# adds scene parameters (SI) to every run; ALLOW_MISSING=1 analyses without failed runs; OUT=dir; TIMEOUT=s per run.
+METER_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) $(if $(ALLOW_MISSING),--allow-missing) \
+	$(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
+metering-l4 metering-supplementary metering-speed: setup
+	$(PY) -m seeddem.metering $(patsubst metering-%,%,$@) $(METER_ARGS)
+
+metering: setup
+	$(PY) -m seeddem.metering all $(METER_ARGS)
+
+# the device's STL files (mm) and wheel checks for paper 2's defaults (geometry/device/)
+metering-geometry: setup
+	$(PY) -m seeddem.metering_geometry --out geometry/device
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo

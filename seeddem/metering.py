@@ -416,7 +416,8 @@ def main(argv=None):
         code = 0
         for s in todo:
             out = (base / s if a.study == "all" else base) if base else (
-                RESULTS_DIR / "metering" / a.fidelity / s if a.study == "all" else None)
+                RESULTS_DIR / "metering" / (a.fidelity if a.source == "sim" else "paper" if a.source == "paper"
+                                            else "csv") / s if a.study == "all" else None)
             res = run_one_study(s, out, a.fidelity, a.source, a.jobs, overrides, a.timeout, a.allow_missing)
             print(res["summary"])
             if res.get("failed"):
