@@ -4,7 +4,9 @@ Sections (each a real computation, none read from a cache of results):
  1. seed models: meshes, clump templates and their shape fidelity (pictures);
  2. the papers' own tables analysed by the study tools (PB, Box-Behnken, L4, speed lines);
  3. the cylinder lift at `quick` fidelity with paper 1's calibrated parameters, 3 fills, against
-    the physical 25.25 +- 0.49 deg.
+    the physical 25.25 +- 0.49 deg;
+ 4. the fluted-wheel seed meter at `quick` fidelity at paper 2's operating point (r_w 3 mm, z_w 20,
+    47.85 r/min) against its 3.79 g/s (--skip-metering leaves it out).
     python -m seeddem.demo [--out results/demo] [--fidelity quick] [--fills 3] [--jobs 2]
 """
 import argparse
@@ -69,6 +71,41 @@ def section_lift(out, fidelity, fills, jobs):
     return lines
 
 
+
+def section_metering(out, fidelity):
+    """One fluted-wheel run at paper 2's operating point (r_w 3 mm, z_w 20, 47.85 r/min) against 3.79 g/s."""
+    from . import metering
+    from . import paperdata as P
+    t0 = time.time()
+    r = metering.run_one(out / "metering", fidelity=fidelity, log=None)
+    lines = ["", f"## 4. Fluted-wheel seed meter at `{fidelity}` fidelity, paper 2's operating point", ""]
+    if not r.ok:
+        return lines + [f"**Run failed:** {r.reason} (log: {_rel(r.log_path, out)})"]
+    res = r.result
+    tgt = P.P2_TARGET_RATE_G_S
+    lines += ["r_w 3 mm, z_w 20, 47.85 r/min (paper 2: 3.79 g/s there, from its EDEM speed sweep); paper 2's linear "
+              "spring-dashpot (Tables 5-6), the paper-2 seed as a clump, seeds counted below the outlet.", "",
+              "| quantity | value |", "|---|---|",
+              f"| metering rate (g/s) | **{res['metering_rate_g_s']:.3f}** (target {tgt:g}; ours / target "
+              f"{res['metering_rate_g_s'] / tgt:.3f}) |",
+              f"| sd, CV over {len(res['subwindow_rates_g_s'])} sub-windows | {res['rate_sd_g_s']:.3f} g/s, "
+              f"{res['rate_cv']:.3f} |",
+              f"| CV over single groove periods (pulsation) | {res['groove_period_cv']:.3f} |",
+              f"| seeds per groove | {res['seeds_per_groove']:.2f} |",
+              f"| groove fill (mass per rev / (density x groove volume)) | {res['groove_fill_fraction']:.3f} |",
+              f"| start-up excluded, window (s) | {res['startup_s']:.2f}, {res['window_s']:.2f} |",
+              f"| seeds in = in device + counted + lost | {res['n_in']} = {res['n_in_device']} + {res['n_counted']} + "
+              f"{res['n_lost']} ({'closes' if res['mass_balance_closes'] else 'OPEN'}) |",
+              f"| seeds left in the box | {res['n_in_box_end']} |",
+              f"| wall / CPU time, steps/s | {res['wall_time_s']:.0f} s / {res['cpu_time_s']:.0f} s, "
+              f"{res['steps_per_s']:.0f} |"]
+    png = Path(r.workdir) / "snapshot.png"
+    if png.exists():
+        lines += ["", f"![the device in operation]({_rel(png, out)})"]
+    lines += ["", f"(section wall time {time.time() - t0:.0f} s; the studies: `make metering-l4`, "
+              "`make metering-supplementary`, `make metering-speed`)"]
+    return lines
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="results/demo")
@@ -76,6 +113,7 @@ def main(argv=None):
     ap.add_argument("--fills", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--skip-lift", action="store_true", help="only the seconds-long sections")
+    ap.add_argument("--skip-metering", action="store_true", help="no fluted-wheel run")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -89,6 +127,9 @@ def main(argv=None):
         if not a.skip_lift:
             print(f"demo: cylinder lift, {a.fills} fills at {a.fidelity} ...", file=sys.stderr, flush=True)
             lines += section_lift(out, a.fidelity, a.fills, a.jobs)
+        if not a.skip_metering:
+            print(f"demo: fluted-wheel meter at {a.fidelity} ...", file=sys.stderr, flush=True)
+            lines += section_metering(out, a.fidelity)
         lines += ["", f"Total demo wall time: {time.time() - t0:.0f} s.", ""]
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
