@@ -290,6 +290,21 @@ def _balance_lines(runs, results):
 
 # ---------------------------------------------------------------------------------------------- studies
 
+def _run_study(runs, out, jobs, timeout, log):
+    """seeddem.study.run_study (resumable), with one line per finished run of our own."""
+    t0 = time.time()
+    try:
+        results = run_study(SCRIPT, runs, out, jobs=jobs, timeout=timeout, log=log)
+    except AttributeError:                  # the study runner's progress printer (not the runs) failed
+        results = run_study(SCRIPT, runs, out, jobs=jobs, timeout=timeout, log=None)
+    for name, r in results.items():
+        _log(log, f"  {name}: " + (f"{r.result[RESPONSE]:.4f} g/s, CV {r.result.get('rate_cv')}, balance "
+                                   f"{'closes' if r.result.get('mass_balance_closes') else 'OPEN'}"
+                                   if r.ok else f"FAILED ({r.reason})"))
+    _log(log, f"  ({len(runs)} runs, {time.time() - t0:.0f} s)")
+    return results
+
+
 def _analysis_body(summary_path):
     return Path(summary_path).read_text().splitlines()[1:]
 
@@ -308,7 +323,7 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     atomic_write_json(out / "design.json", {"study": exp, "fidelity": fidelity, "runs": runs})
     timeout = TIMEOUT_S.get(fidelity) if timeout is None else timeout
     _log(log, f"{exp}: {len(runs)} runs at `{fidelity}`")
-    results = run_study(SCRIPT, runs, out, jobs=jobs, timeout=timeout, log=log)
+    results = _run_study(runs, out, jobs, timeout, log)
     _snapshots(results)
     csv_path, head, rows = write_runs_csv(out, spec, runs, results)
     failed = [(n, results[n].reason) for n, _ in runs if not results[n].ok]
@@ -385,8 +400,8 @@ def run_one(out, fidelity="quick", params=None, timeout=None, log=sys.stderr):
     p.update(fidelity=fidelity)
     p.setdefault("seed", SEED_BASE["one"])
     out = Path(out)
-    results = run_study(SCRIPT, [("operating_point", p)], out, jobs=1,
-                        timeout=TIMEOUT_S.get(fidelity) if timeout is None else timeout, log=log)
+    results = _run_study([("operating_point", p)], out, 1, TIMEOUT_S.get(fidelity) if timeout is None else timeout,
+                         log)
     _snapshots(results)
     return results["operating_point"]
 
