@@ -323,7 +323,12 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     atomic_write_json(out / "design.json", {"study": exp, "fidelity": fidelity, "runs": runs})
     timeout = TIMEOUT_S.get(fidelity) if timeout is None else timeout
     _log(log, f"{exp}: {len(runs)} runs at `{fidelity}`")
-    results = _run_study(runs, out, jobs, timeout, log)
+    # settings paper 2 printed a rate for run first (an interrupted study has the comparisons)
+    order = sorted(range(len(runs)), key=lambda i: (paper_rate(runs[i][1].get("wheel_speed_rpm", 47.85),
+                                                              runs[i][1].get("groove_radius", 0.003),
+                                                              runs[i][1].get("groove_count", 20))[0] is None, i))
+    results = _run_study([runs[i] for i in order], out, jobs, timeout, log)
+    results = {n: results[n] for n, _ in runs}
     _snapshots(results)
     csv_path, head, rows = write_runs_csv(out, spec, runs, results)
     failed = [(n, results[n].reason) for n, _ in runs if not results[n].ok]
