@@ -1,0 +1,63 @@
+"""The fluted-wheel metering scene in real YADE at smoke fidelity: the device loaded from STL files
+(ymport.stl), seeds counted at the monitoring plane, an exact integer mass balance, rate > 0."""
+import json
+
+import pytest
+
+from conftest import requires_yade
+from seeddem import metering_geometry as MG
+from seeddem.errors import InputError
+from seeddem.runner import run_scene, validate_params
+
+
+@pytest.fixture(scope="module")
+def smoke_meter(tmp_path_factory):
+    wd = tmp_path_factory.mktemp("meter")
+    dev = wd / "device"
+    MG.write_device(dev, {"groove_segments": 12})          # the smoke tier's wheel, as STL (mm)
+    params = {"fidelity": "smoke", "seed": 3, "device_dir": str(dev)}
+    return run_scene("fluted_wheel.py", params, wd / "run", timeout=900)
+
+
+@requires_yade
+def test_smoke_metering_counts_seeds_and_balances_exactly(smoke_meter):
+    r = smoke_meter
+    assert r.ok, r.reason
+    res = r.result
+    assert res["params"]["fidelity"] == "smoke" and res["yade_version"] == "2023.02a"
+    # integer mass balance: seeds put in = still in the device + counted + lost; nothing lost
+    assert isinstance(res["n_in"], int) and isinstance(res["n_counted"], int)
+    assert res["n_in"] == res["n_in_device"] + res["n_counted"] + res["n_lost"]
+    assert res["mass_balance_closes"] is True
+    assert res["n_lost"] == 0 and res["mass_lost_g"] == 0
+    assert res["mass_in_g"] == pytest.approx(res["mass_in_device_g"] + res["mass_counted_g"])
+    # a steady window after start-up with seeds counted in it, and the statistics of its sub-windows
+    assert res["metering_rate_g_s"] > 0 and res["n_counted_window"] > 0
+    assert res["startup_s"] > 0 and res["window_s"] > 0 and res["window_start_s"] >= res["wheel_start_s"]
+    assert len(res["subwindow_rates_g_s"]) == res["params"]["n_subwindows"]
+    assert res["rate_sd_g_s"] >= 0 and res["rate_cv"] is not None
+    assert res["seeds_per_groove"] > 0
+    rate = 1e3 * res["seed_mass_kg"] * res["n_counted_window"] / res["window_s"]
+    assert res["metering_rate_g_s"] == pytest.approx(rate)
+    # the box stayed loaded (factory top-up) and the device came from the STL files without end caps
+    assert res["n_in_box_end"] > 0.8 * res["n_box_load"]
+    assert res["device_source"].endswith("device")
+    assert res["facets"]["wheel"] == 2 * (20 * (12 + 5))          # lateral faces only, 5 land facets per tooth
+    assert res["cpu_time_s"] > 0 and res["steps_per_s"] > 0
+    assert res["contact_law"]["law"] == "linear"
+
+
+@requires_yade
+def test_smoke_metering_snapshot_is_written(smoke_meter):
+    res = smoke_meter.result
+    with open(res["snapshot_csv"]) as f:
+        head = f.readline().strip()
+    assert head == "x,y,z,r,clump"
+
+
+def test_stale_device_dir_is_named():
+    # a device directory built for other parameters is refused inside the scene; its parameters are
+    # still checked before YADE starts
+    with pytest.raises(InputError) as e:
+        validate_params("fluted_wheel.py", {"device_dir": "geometry/device", "groove_radius": 0.005})
+    assert e.value.field == "groove_radius"
