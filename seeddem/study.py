@@ -239,10 +239,13 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     conc = max(1, sum(client.nthreads().values())) if runner == "dask" else jobs
     prog = Progress(log, len(items), len(out), conc)
     if log:
-        where = {"local": f"{jobs} local job(s) x {threads} thread(s)",
-                 "dask": f"Dask scheduler {client.scheduler.address if client.scheduler else '?'}, "
-                        f"{sum(client.nthreads().values())} worker thread(s), up to {jobs} task(s) submitted",
-                 "batch": f"yade-batch -j{jobs}"}[runner]
+        if runner == "dask":
+            where = (f"Dask scheduler {client.scheduler.address if client.scheduler else '?'}, {conc} worker "
+                     f"thread(s), up to {jobs} task(s) submitted")
+        elif runner == "batch":
+            where = f"yade-batch -j{jobs}"
+        else:
+            where = f"{jobs} local job(s) x {threads} thread(s)"
         print(f"study {study_dir}: {len(items)} runs, {len(out)} already done, {len(todo)} to run; {where}; "
               f"catalogue {cat.path}", file=log, flush=True)
 
