@@ -269,11 +269,17 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
             def one(r):
                 return r.name, _run_one(cat, owner, runner, client, r, threads, timeout, retries, prog, wait_poll_s)
 
-            with ThreadPoolExecutor(max_workers=jobs) as pool:
+            pool = ThreadPoolExecutor(max_workers=jobs)
+            try:
                 futures = [pool.submit(one, r) for r in todo]
                 for fut in as_completed(futures):
                     name, rr = fut.result()
                     out[name] = rr
+            except BaseException:
+                # Ctrl-C or an error: runs not started stay queued; the running ones end and are recorded
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
     finally:
         stop.set()
         if close_client:
