@@ -1,0 +1,218 @@
+"""Command line of the gap diagnosis (issue 6).
+
+    python -m seeddem.gap.cli diagnose DATA.json [--model tied|per_material] [--holdout lift] [--out DIR]
+    python -m seeddem.gap.cli synth TRUTH.toml OUT.json
+    python -m seeddem.gap.cli validate [--truth-dir designs/gap/truth] [--out results/gap-validate]
+    python -m seeddem.gap.cli physical-data        # rewrite the embedded physical data from paperdata
+
+Bad input: one line naming the field on stderr, exit status 2.
+"""
+import argparse
+import csv
+import glob
+import io
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InputError
+from ..io import atomic_write_json, atomic_write_text
+from . import data as gdata
+from . import report, synth
+from .effects import EFFECTS, MODELS
+from .simulate import DEFAULT_CACHE, Simulator
+
+
+def cmd_diagnose(a):
+    name, rows, doc = gdata.load(a.data)
+    model = a.model or doc.get('model_hint') or 'tied'
+    if model not in MODELS:
+        raise InputError('--model', 'must be one of %s, got %r' % (', '.join(MODELS), model))
+    hold = [h for h in (a.holdout or '').split(',') if h]
+    for h in hold:
+        if h not in {r.experiment for r in rows}:
+            raise InputError('--holdout', 'no experiment %r in the data' % h)
+    out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else ''))))
+    sim = Simulator(a.cache, jobs=a.jobs)
+    res, path = report.run(rows, name, model, sim, out, hold or None, a.data)
+    print('%s: %s -> %s' % (name, res['verdict'], path))
+    return 0
+
+
+def cmd_synth(a):
+    T = synth.load_truth(a.truth)
+    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs))
+    atomic_write_json(a.out, doc)
+    print('wrote %s (%s)' % (a.out, T['name']))
+    return 0
+
+
+def truth_label(T):
+    """What the validator scores against (never shown to the diagnosis)."""
+    if T.get('overrides'):
+        return 'out_of_library'
+    effs = list(T.get('effects', {}))
+    return effs[0] if len(effs) == 1 else ('none' if not effs else '+'.join(sorted(effs)))
+
+
+def cmd_validate(a):
+    paths = sorted(glob.glob(str(Path(a.truth_dir) / '*.toml')))
+    if not paths:
+        raise InputError('--truth-dir', 'no *.toml truth files in %s' % a.truth_dir)
+    out = Path(a.out)
+    sim = Simulator(a.cache, jobs=a.jobs)
+    t0 = time.time()
+    cases = []
+    for p in paths:
+        T = synth.load_truth(p)
+        tc = time.time()
+        doc = synth.synthesize(T, sim)
+        dpath = out / 'data' / ('%s.json' % T['name'])
+        atomic_write_json(dpath, doc)
+        name, rows = gdata.parse(doc)          # the diagnosis sees only the data file's content
+        res, rp = report.run(rows, name, T.get('model', 'tied'), sim, out / 'cases' / name, None, str(dpath))
+        lab = truth_label(T)
+        E = res['effects']
+        top = res['ranking'][0] if res['ranking'] else None
+        cases.append(dict(case=name, truth=lab, truth_level=(list(T.get('effects', {}).values()) or [None])[0],
+                          verdict=res['verdict'], gap=res['gap'], top_ranked=top,
+                          top_level=E[top]['level'] if top else None, attributed=res['attributed'],
+                          confident=res['confident'], chi2=res['base']['chi2'], dof=res['base']['dof'],
+                          p=res['base']['p'], dchi2_top=E[top]['dchi2'] if top else None,
+                          gap_before=res['heldout']['gap_before'], gap_after=res['heldout']['gap_after'],
+                          shrink=res['heldout']['shrink'], wall_s=time.time() - tc,
+                          rank_of_truth=(res['ranking'].index(lab) + 1) if lab in res['ranking'] else None,
+                          report=str(rp.relative_to(out))))
+        print('%-36s truth %-20s -> %s (top %s)' % (name, lab, res['verdict'], top), flush=True)
+    wall = time.time() - t0
+    write_validation(out, cases, sim, wall)
+    return 0
+
+
+def _ok(c):
+    lab = c['truth']
+    if lab == 'none':
+        return not c['gap']
+    if lab == 'out_of_library':
+        return not c['confident']
+    return c['top_ranked'] == lab
+
+
+def write_validation(out, cases, sim, wall):
+    inlib = [c for c in cases if c['truth'] in EFFECTS]
+    first = [c for c in inlib if c['top_ranked'] == c['truth']]
+    conf_ok = [c for c in inlib if c['confident'] and c['verdict'] == 'explained by %s' % c['truth']]
+    shr = sorted(c['shrink'] for c in inlib if c['shrink'] is not None and math.isfinite(c['shrink']))
+    med = shr[len(shr) // 2] if len(shr) % 2 else (0.5 * (shr[len(shr) // 2 - 1] + shr[len(shr) // 2]) if shr else float('nan'))
+    nulls = [c for c in cases if c['truth'] == 'none']
+    ools = [c for c in cases if c['truth'] == 'out_of_library']
+    # confusion matrix: truth x (verdict class)
+    cols = list(EFFECTS) + ['no significant gap', 'none explains']
+
+    def vclass(c):
+        if not c['gap']:
+            return 'no significant gap'
+        if c['attributed']:
+            return c['best_attr'] if 'best_attr' in c else c['verdict'].split('explained by ')[1].split(',')[0]
+        return 'none explains'
+    truths = list(EFFECTS) + ['none', 'out_of_library']
+    M = {t: {k: 0 for k in cols} for t in truths}
+    R = {t: {k: 0 for k in EFFECTS} for t in truths}
+    for c in cases:
+        M.setdefault(c['truth'], {k: 0 for k in cols})[vclass(c)] += 1
+        if c['top_ranked']:
+            R.setdefault(c['truth'], {k: 0 for k in EFFECTS})[c['top_ranked']] += 1
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(['truth \\ verdict'] + cols)
+    for t in M:
+        w.writerow([t] + [M[t][k] for k in cols])
+    atomic_write_text(out / 'confusion.csv', buf.getvalue())
+    buf = io.StringIO()
+    keys = list(cases[0])
+    w = csv.DictWriter(buf, fieldnames=keys)
+    w.writeheader()
+    for c in cases:
+        w.writerow(c)
+    atomic_write_text(out / 'cases.csv', buf.getvalue())
+    cost = sum(sim.cost_s.get(n, 0.0) for n in sim.asked)
+    L = ['# Gap diagnosis: validation suite (withheld effects)', '',
+         'Truth files: `designs/gap/truth/*.toml` (the diagnosis reads only the generated data in `data/`). '
+         'Fixed thresholds (seeddem/gap/diagnose.py); nothing tuned per case.', '',
+         '## Acceptance figures', '',
+         '- withheld effect ranked first: **%d / %d** in-library cases (%.0f %%; target >= 80 %%)' % (
+             len(first), len(inlib), 100.0 * len(first) / max(1, len(inlib))),
+         '- attributed with confidence to the right effect: %d / %d' % (len(conf_ok), len(inlib)),
+         '- null case(s): %s' % '; '.join('%s -> %s (chi2 %.1f / %d dof, p %.3g)' % (
+             c['case'], c['verdict'], c['chi2'], c['dof'], c['p']) for c in nulls),
+         '- out-of-library case(s): %s' % '; '.join('%s -> %s%s' % (
+             c['case'], c['verdict'], ' (NOT confident: ok)' if not c['confident'] else ' (confident: WRONG)')
+             for c in ools),
+         '- median shrink of the overall held-out gap, in-library cases: **%.0f %%** (target >= 60 %%)' % (100 * med),
+         '- cost: %d distinct simulations used (shared cache, %s), %.0f s of simulation wall time when run from '
+         'scratch; this call simulated %d new runs in %.0f s; suite wall time %.0f s' % (
+             len(sim.asked), sim.cache_dir, cost, sim.simulated, sim.wall_s, wall), '',
+         '## Cases', '',
+         '| case | truth (level) | verdict | top ranked | rank of truth | baseline chi2 / dof (p) | held-out gap before -> after | shrink | ok |',
+         '|---|---|---|---|---|---|---|---|---|']
+    for c in cases:
+        L.append('| [%s](%s) | %s (%s) | %s | %s (%s) | %s | %.1f / %d (%.2g) | %.2f -> %.2f | %s | %s |' % (
+            c['case'], c['report'], c['truth'], c['truth_level'], c['verdict'], c['top_ranked'],
+            '%.3g' % c['top_level'] if c['top_level'] is not None else '—', c['rank_of_truth'] or '—',
+            c['chi2'], c['dof'], c['p'], c['gap_before'], c['gap_after'],
+            '%.0f %%' % (100 * c['shrink']) if c['shrink'] is not None and math.isfinite(c['shrink']) else '—',
+            'yes' if _ok(c) else '**no**'))
+    L += ['', '## Confusion matrix (truth x verdict)', '', '| truth \\ verdict | ' + ' | '.join(cols) + ' |',
+          '|---' * (len(cols) + 1) + '|']
+    for t in M:
+        L.append('| %s | ' % t + ' | '.join(str(M[t][k]) for k in cols) + ' |')
+    L += ['', '## Top-ranked candidate (truth x top of the ranking, whatever the verdict)', '',
+          '| truth \\ top | ' + ' | '.join(EFFECTS) + ' |', '|---' * (len(EFFECTS) + 1) + '|']
+    for t in R:
+        L.append('| %s | ' % t + ' | '.join(str(R[t][k]) for k in EFFECTS) + ' |')
+    atomic_write_text(out / 'summary.md', '\n'.join(L) + '\n')
+    atomic_write_json(out / 'summary.json', {'cases': cases, 'ranked_first': len(first), 'in_library': len(inlib),
+                                            'median_shrink': med, 'simulations': len(sim.asked),
+                                            'simulation_cost_s': cost, 'wall_s': wall,
+                                            'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s})
+    print('ranked first %d/%d, median shrink %.0f %%, %d simulations, wall %.0f s -> %s' % (
+        len(first), len(inlib), 100 * med, len(sim.asked), wall, out / 'summary.md'))
+
+
+def cmd_physical(a):
+    from . import physical
+    p = physical.write()
+    print('wrote %s' % p)
+    return 0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog='seeddem.gap.cli', description='sim-to-real gap diagnosis')
+    ap.add_argument('--cache', default=str(DEFAULT_CACHE), help='shared run cache (run_study directory)')
+    ap.add_argument('--jobs', type=int, default=1)
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    d = sub.add_parser('diagnose')
+    d.add_argument('data')
+    d.add_argument('--model', choices=list(MODELS))
+    d.add_argument('--holdout', help='comma-separated experiments predicted, not fitted')
+    d.add_argument('--out')
+    s = sub.add_parser('synth')
+    s.add_argument('truth')
+    s.add_argument('out')
+    v = sub.add_parser('validate')
+    v.add_argument('--truth-dir', default='designs/gap/truth')
+    v.add_argument('--out', default='results/gap-validate')
+    sub.add_parser('physical-data')
+    a = ap.parse_args(argv)
+    try:
+        return {'diagnose': cmd_diagnose, 'synth': cmd_synth, 'validate': cmd_validate,
+                'physical-data': cmd_physical}[a.cmd](a)
+    except InputError as e:
+        print(e, file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

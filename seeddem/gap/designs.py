@@ -1,0 +1,52 @@
+"""Named experiment designs: which experiments, condition points and observables synthetic data hold.
+
+A design has the observation format's shape without values: {experiment: {"fixed": {...}, "points":
+[{"id", "conditions", "observables": [names]}]}}. ``gap-synth`` fills it from a truth file.
+"""
+
+DESIGNS = {
+    # the validation suite: cheap single-seed tests at several conditions + one smoke lift on steel
+    'synthetic': {
+        'incline': {'fixed': {'pose': 'flat'}, 'points': [
+            {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
+        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
+            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
+            {'id': 'h100', 'conditions': {'drop_height': 0.1}, 'observables': ['restitution']},
+            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
+        'lift': {'fixed': {'wall_material': 'steel'}, 'points': [
+            {'id': 'steel', 'conditions': {},
+             'observables': ['repose_angle_surface_deg', 'pile_height_mm', 'base_radius_mm']}]},
+    },
+    # the CI-sized design: single-seed tests only (seconds per run)
+    'single': {
+        'incline': {'fixed': {'pose': 'flat'}, 'points': [
+            {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
+        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
+            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
+            {'id': 'h100', 'conditions': {'drop_height': 0.1}, 'observables': ['restitution']},
+            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
+    },
+    # the CI test (tests/test_gap_yade.py): three single-seed points
+    'ci': {
+        'incline': {'fixed': {'pose': 'flat'}, 'points': [
+            {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
+        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
+            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
+            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
+    },
+}
+
+
+def skeleton_rows(design):
+    """Obs-like rows (experiment, point, observable, conditions) of a design, values absent."""
+    from .data import Obs
+    from .effects import EXPERIMENTS
+    rows = []
+    for exp, block in DESIGNS[design].items():
+        for pt in block['points']:
+            cond = dict(EXPERIMENTS[exp]['defaults'])
+            cond.update(block.get('fixed', {}))
+            cond.update(pt['conditions'])
+            for o in pt['observables']:
+                rows.append(Obs(exp, pt['id'], o, cond, float('nan'), float('nan'), float('nan'), 0))
+    return rows

@@ -1,0 +1,275 @@
+"""The statistics of the gap diagnosis: small pure functions over numpy arrays (no I/O, no YADE).
+
+Notation (n observables, p baseline parameters):
+  y, se     measured means and their standard errors
+  f0        model at theta0 (every effect off), mean of R0 replicate runs; sim_sd their scatter
+  J         (n, p) finite-difference sensitivities d f / d theta
+  scale     (p,) the unit of each parameter for identifiability (e.g. 0.1 for a friction coefficient)
+  sim_sd    noise of ONE model run's value (within-run orientation scatter / sqrt(n), or replicate scatter)
+  sigma     total uncertainty per observable: sqrt(se^2 + sim_sd^2 (1/R0 + 1/Rp)) (measurement + the noise of
+            the model's centre and of the probe runs)
+  Js        J * scale / sigma[:, None]: the standardised Jacobian
+
+Surrogate: f(theta, s) = f0 + J (theta - theta0) + g(s), g piecewise linear in the effect level s through
+g(0) = 0 and the simulated probe levels (linear extrapolation beyond the last one, up to the range).
+
+Fixed thresholds (never tuned per case; see README "Sim-to-real gap diagnosis"):
+"""
+import math
+
+import numpy as np
+from scipy import stats
+
+ALPHA_GAP = 0.01        # baseline chi2 p-value below this: a significant gap
+ALPHA_EFFECT = 0.01     # family-wise level of the effect tests (Bonferroni over the candidates)
+ALPHA_FIT = 0.01        # after adding the best effect, its chi2 p-value must be above this to "explain"
+PIN_SV = 1.0            # a parameter combination is pinned when its singular value >= 1 (+-1 scale unit)
+ISOLABLE_COS = 0.95     # |cos| of two compensated signatures above this: too alike to tell apart
+CLEAR_MARGIN = 4.0      # best effect's delta-chi2 must beat the runner-up by this to be "clear"
+DETECTABLE = 1.0        # |compensated signature| (in sigma) at the top probe below this: invisible
+GRID = 121              # levels searched per effect (continuous effects)
+
+THRESHOLDS = dict(ALPHA_GAP=ALPHA_GAP, ALPHA_EFFECT=ALPHA_EFFECT, ALPHA_FIT=ALPHA_FIT, PIN_SV=PIN_SV,
+                  ISOLABLE_COS=ISOLABLE_COS, CLEAR_MARGIN=CLEAR_MARGIN, DETECTABLE=DETECTABLE)
+
+
+def total_sigma(se, sim_sd, R0, Rp=None):
+    """sqrt(se^2 + sim_sd^2 (1/R0 + 1/Rp)): measurement + the noise of the model's centre (R0 replicate
+    runs) + the noise of the probe runs the surrogate interpolates from (Rp; None: not counted). The same
+    sigma for the baseline and every candidate, so that their chi2 compare."""
+    R0 = np.maximum(np.asarray(R0, float), 1.0)
+    inv = 1.0 / R0 if Rp is None else 1.0 / R0 + 1.0 / np.maximum(np.asarray(Rp, float), 1.0)
+    return np.sqrt(np.asarray(se, float) ** 2 + np.asarray(sim_sd, float) ** 2 * inv)
+
+
+def standardise(J, sigma, scale):
+    return np.asarray(J, float) * np.asarray(scale, float)[None, :] / np.asarray(sigma, float)[:, None]
+
+
+def identifiability(Js, names, pin_sv=PIN_SV):
+    """SVD of the standardised Jacobian: the parameter combinations the observables pin down.
+    Returns dict(sv, combos=[(sv, {name: weight})], pinned (count), condition, unpinned_names)."""
+    Js = np.asarray(Js, float)
+    if Js.size == 0:
+        return dict(sv=np.zeros(0), V=np.zeros((0, 0)), combos=[], pinned=0, condition=float('inf'))
+    _, s, Vt = np.linalg.svd(Js, full_matrices=True)
+    V = Vt.T                                   # p x p: every direction, pinned or not
+    s_all = np.zeros(Js.shape[1])
+    s_all[:len(s)] = s
+    combos = []
+    for k in range(len(s_all)):
+        v = V[:, k] * np.sign(V[np.argmax(np.abs(V[:, k])), k])
+        combos.append((float(s_all[k]), {n: float(w) for n, w in zip(names, v) if abs(w) >= 0.05}))
+    pinned = int(np.sum(s_all >= pin_sv))
+    cond = float(s_all[0] / s_all[pinned - 1]) if pinned else float('inf')
+    cond_all = float(s_all[0] / s_all[-1]) if s_all[-1] > 0 else float('inf')
+    return dict(sv=s_all, V=V, combos=combos, pinned=pinned, condition_pinned=cond, condition=cond_all)
+
+
+def fit_pinned(r, Js, V, k):
+    """Least squares of r ~ Js u restricted to the first k right-singular directions V[:, :k] (the pinned
+    combinations; the others stay at the start point). Returns (u, residual)."""
+    if k == 0:
+        return np.zeros(Js.shape[1]), np.asarray(r, float).copy()
+    A = Js @ V[:, :k]
+    c, *_ = np.linalg.lstsq(A, r, rcond=None)
+    u = V[:, :k] @ c
+    return u, r - Js @ u
+
+
+def projector_out(Js, V, k):
+    """I - P, P the orthogonal projector onto span(Js V[:, :k]) (what the pinned parameters can absorb)."""
+    n = Js.shape[0]
+    if k == 0:
+        return np.eye(n)
+    A = Js @ V[:, :k]
+    Q, _ = np.linalg.qr(A)
+    return np.eye(n) - Q @ Q.T
+
+
+def effect_curve(levels, delta):
+    """g(s) for one effect: piecewise linear through (0, 0) and (levels[k], delta[:, k]); linear
+    extrapolation with the last segment's slope beyond the last level."""
+    lv = np.concatenate([[0.0], np.asarray(levels, float)])
+    D = np.hstack([np.zeros((delta.shape[0], 1)), np.asarray(delta, float)])
+
+    def g(s):
+        s = float(s)
+        if s <= lv[-1]:
+            k = int(np.clip(np.searchsorted(lv, s) - 1, 0, len(lv) - 2))
+            w = (s - lv[k]) / (lv[k + 1] - lv[k])
+            return (1 - w) * D[:, k] + w * D[:, k + 1]
+        slope = (D[:, -1] - D[:, -2]) / (lv[-1] - lv[-2])
+        return D[:, -1] + slope * (s - lv[-1])
+    return g
+
+
+def chi2_p(chi2, dof):
+    return float(stats.chi2.sf(chi2, dof)) if dof > 0 else float('nan')
+
+
+def baseline_fit(r0, Js, ident):
+    """Calibrate the baseline: pinned-subspace Gauss-Newton step from theta0 (one step is exact for the
+    linear surrogate). r0: standardised residual at theta0. Returns dict(u, z (standardised residuals),
+    chi2, dof, p)."""
+    u, z = fit_pinned(r0, Js, ident['V'], ident['pinned'])
+    dof = len(z) - ident['pinned']
+    chi2 = float(z @ z)
+    return dict(u=u, z=z, chi2=chi2, dof=dof, p=chi2_p(chi2, dof))
+
+
+def fit_with_effect(r0, Js, V, k, gs, lo, hi, discrete_levels=None, grid=GRID):
+    """min over s in [lo, hi] and the pinned theta of |r0 - gs(s) - Js u|^2.
+    r0: standardised residual at theta0, gs(s): the standardised effect signature. Returns dict(s, u, z,
+    chi2, profile=(levels, chi2s))."""
+    levels = np.asarray(discrete_levels, float) if discrete_levels is not None else np.linspace(lo, hi, grid)
+    best, prof = None, []
+    for s in levels:
+        u, z = fit_pinned(r0 - gs(s), Js, V, k)
+        c = float(z @ z)
+        prof.append(c)
+        if best is None or c < best['chi2']:
+            best = dict(s=float(s), u=u, z=z, chi2=c)
+    if discrete_levels is None:          # refine around the grid minimum
+        i = int(np.argmin(prof))
+        a, b = levels[max(0, i - 1)], levels[min(len(levels) - 1, i + 1)]
+        for s in np.linspace(a, b, 21):
+            u, z = fit_pinned(r0 - gs(s), Js, V, k)
+            c = float(z @ z)
+            if c < best['chi2']:
+                best = dict(s=float(s), u=u, z=z, chi2=c)
+    best['profile'] = (levels, np.array(prof))
+    return best
+
+
+def score_test(z_base, d_perp):
+    """Score statistic of an effect with compensated signature d_perp (standardised, at the top probe)
+    at s = 0: (d_perp . z)^2 / |d_perp|^2, one-sided (0 when the residual points the other way)."""
+    nn = float(d_perp @ d_perp)
+    if nn <= 0:
+        return 0.0
+    a = float(d_perp @ z_base)
+    return a * a / nn if a > 0 else 0.0
+
+
+def cosine(a, b):
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na == 0 or nb == 0:
+        return 0.0
+    return float(a @ b / (na * nb))
+
+
+def rms(z):
+    z = np.asarray(z, float)
+    return float(np.sqrt(np.mean(z * z))) if z.size else float('nan')
+
+
+def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=None):
+    """The whole diagnosis on arrays.
+
+    effects: {name: dict(levels, delta (n, L), lo, hi, discrete)} (delta = raw signature at each level).
+    holdout: None (leave-one-observable-out for the before/after gap) or a boolean mask of the rows held
+    out (calibrated on the others, predicted on these).
+    Returns a dict with everything the report shows."""
+    y, se, f0 = (np.asarray(a, float) for a in (y, se, f0))
+    sigma = total_sigma(se, sim_sd, R0, Rp)
+    Js = standardise(J, sigma, scale)
+    r0 = (y - f0) / sigma
+    ident = identifiability(Js, names)
+    base = baseline_fit(r0, Js, ident)
+    base['theta_shift'] = base['u'] * np.asarray(scale, float)
+    V, k = ident['V'], ident['pinned']
+    Pperp = projector_out(Js, V, k)
+    K = max(1, len(effects))
+    out_eff = {}
+    for name, E in effects.items():
+        g = effect_curve(E['levels'], E['delta'])
+        gs = (lambda g: (lambda s: g(s) / sigma))(g)
+        top = max(E['levels']) if len(E['levels']) else 0.0
+        d = gs(top) if top else np.zeros_like(y)
+        d_perp = Pperp @ d
+        disc = [0.0] + list(E['levels']) if E.get('discrete') else None
+        fit = fit_with_effect(r0, Js, V, k, gs, E['lo'], E['hi'], disc)
+        dchi2 = base['chi2'] - fit['chi2']
+        dof_after = len(y) - k - 1
+        out_eff[name] = dict(
+            level=fit['s'], theta_shift=fit['u'] * np.asarray(scale, float), z=fit['z'], chi2=fit['chi2'],
+            dchi2=float(dchi2), p_effect=chi2_p(max(dchi2, 0.0), 1), p_after=chi2_p(fit['chi2'], dof_after),
+            dof_after=dof_after, score=score_test(base['z'], d_perp), d=d, d_perp=d_perp,
+            detectable=float(np.linalg.norm(d_perp)), absorbed=float(1 - np.linalg.norm(d_perp) /
+                                                                       max(np.linalg.norm(d), 1e-300)),
+            profile=fit['profile'], top_level=top, g=g)
+    ranking = sorted(out_eff, key=lambda e: -out_eff[e]['dchi2'])
+    names_e = list(out_eff)
+    iso = {}
+    for a in names_e:
+        for b in names_e:
+            if a < b:
+                iso[(a, b)] = cosine(out_eff[a]['d_perp'], out_eff[b]['d_perp'])
+    alpha_e = ALPHA_EFFECT / K
+    gap = base['p'] < ALPHA_GAP if base['dof'] > 0 else bool(base['chi2'] > stats.chi2.ppf(1 - ALPHA_GAP, 1))
+    verdict, best, runner = None, (ranking[0] if ranking else None), (ranking[1] if len(ranking) > 1 else None)
+    alike = []
+    if best is not None:
+        for o in names_e:
+            if o != best:
+                c = iso[tuple(sorted((best, o)))]
+                if abs(c) >= ISOLABLE_COS and out_eff[o]['detectable'] >= DETECTABLE:
+                    alike.append(o)
+    if not gap:
+        verdict = 'no significant gap'
+    elif best is None:
+        verdict = 'none of the candidates explains it'
+    else:
+        B = out_eff[best]
+        if B['p_effect'] < alpha_e and B['p_after'] >= ALPHA_FIT:
+            margin = B['dchi2'] - (out_eff[runner]['dchi2'] if runner else 0.0)
+            if margin >= CLEAR_MARGIN and not alike:
+                verdict = 'explained by %s' % best
+            else:
+                close = [o for o in names_e if o != best and (B['dchi2'] - out_eff[o]['dchi2'] < CLEAR_MARGIN
+                                                              or o in alike)]
+                verdict = 'explained by %s, not told apart from %s' % (best, ', '.join(close))
+        elif B['p_effect'] < alpha_e:
+            verdict = 'none of the candidates explains it (best: %s, explains part)' % best
+        else:
+            verdict = 'none of the candidates explains it'
+    res = dict(sigma=sigma, Js=Js, r0=r0, ident=ident, base=base, effects=out_eff, ranking=ranking,
+               isolability=iso, gap=bool(gap), verdict=verdict, best=best, alpha_effect=alpha_e,
+               attributed=verdict.startswith('explained by'),
+               confident=verdict.startswith('explained by') and 'not told apart' not in verdict)
+    res['heldout'] = heldout(r0, Js, k, out_eff.get(best), sigma, holdout)
+    return res
+
+
+def heldout(r0, Js, k_pin_full, best, sigma, mask=None):
+    """Gap before / after on rows not used for the recalibration.
+    mask None: leave-one-observable-out (each row predicted from a fit to all the others); else the rows
+    with mask True are predicted from a fit to the rest. Returns dict(z_before, z_after, gap_before,
+    gap_after, shrink, rows)."""
+    n = len(r0)
+    sets = [np.array([i]) for i in range(n)] if mask is None else [np.flatnonzero(mask)]
+    zb, za = np.full(n, np.nan), np.full(n, np.nan)
+    for held in sets:
+        if held.size == 0:
+            continue
+        train = np.setdiff1d(np.arange(n), held)
+        if train.size == 0:
+            continue
+        Jt = Js[train]
+        idt = identifiability(Jt, ['p%d' % j for j in range(Js.shape[1])])
+        u, _ = fit_pinned(r0[train], Jt, idt['V'], idt['pinned'])
+        zb[held] = r0[held] - Js[held] @ u
+        if best is not None:
+            g = best['g']
+            gs = lambda s: g(s)[train] / sigma[train]   # noqa: E731
+            lv = best['profile'][0]
+            disc = list(lv) if len(lv) < 10 else None
+            f = fit_with_effect(r0[train], Jt, idt['V'], idt['pinned'], gs, float(lv[0]), float(lv[-1]), disc)
+            za[held] = r0[held] - g(f['s'])[held] / sigma[held] - Js[held] @ f['u']
+        else:
+            za[held] = zb[held]
+    ok = ~np.isnan(zb)
+    gb, ga = rms(zb[ok]), rms(za[ok])
+    return dict(z_before=zb, z_after=za, gap_before=gb, gap_after=ga,
+                shrink=(1 - ga / gb) if gb > 0 else float('nan'), mode='leave-one-out' if mask is None else 'split')

@@ -1,0 +1,191 @@
+"""Gap diagnosis (issue 6): the statistics on a test double of the simulator (no YADE).
+
+``FakeSimulator`` (test double, this file only) maps scene parameters to observables with a known smooth
+law plus seeded noise, so each statement of the method can be checked against the truth it was given.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from seeddem.gap import diagnose as D
+from seeddem.gap import designs, report, synth
+from seeddem.gap.data import parse
+from seeddem.gap.simulate import model_table
+
+LEVEL = {'paper1_fit8': 0, 'paper1_fit4': 1, 'paper1_fit2': 2, 'paper1_fit1': 3}
+
+
+class FakeSimulator:
+    """Test double of seeddem.gap.simulate.Simulator: an analytic 'scene' per experiment."""
+
+    def __init__(self, noise=1.0):
+        self.noise = noise
+        self.cache_dir = Path('fake')
+        self.simulated, self.wall_s, self.asked, self.cost_s, self.failures = 0, 0.0, set(), {}, {}
+
+    def run(self, requests):
+        out = []
+        for exp, P in requests:
+            rng = np.random.default_rng(P['seed'] * 7919 + len(P['template'] if 'template' in P else ''))
+            key = str(sorted(P.items()))
+            self.asked.add(key)
+            self.simulated += 1
+            tpl = Path(P.get('template', 'geometry/templates/paper1_fit4.json')).stem
+            lv = LEVEL[tpl] - (1 if exp == 'lift' else 0)
+            bond = P.get('cohesion_bond', 0.0)
+            mus_w, mus_s = P['mus_seed_wall'], P['mus_seed_seed']
+            mur = P['mur_seed_seed']
+            n = self.noise
+            if exp == 'incline':
+                a = math.degrees(math.atan(mus_w * (1 + 2.0 * bond))) - 6.0 * lv + 0.3 * n * rng.standard_normal()
+                out.append({'runs': [{'angle_deg': a + 0.3 * n * rng.standard_normal()} for _ in range(3)]})
+            elif exp == 'drop':
+                h = P['drop_height']
+                e = 0.6 * P['e_seed_wall'] + 0.04 * lv - bond * 0.01 / h + 0.01 * n * rng.standard_normal()
+                out.append({'e_rebound_mean': e, 'e_rebound_se': 0.01 * n})
+            else:
+                ang = (8 + 14 * mus_s + 4 * mus_w + 60 * mur + 10 * P.get('size_sd', 0.0) + 25 * bond - 2.5 * lv
+                       + 1.0 * P['e_seed_seed'])
+                H = 6 + 6 * mus_s + 30 * mur + 8 * P.get('size_sd', 0.0) + 10 * bond
+                R = 34 - 4 * mus_s - 20 * mur + 12 * P.get('size_sd', 0.0) - 4 * bond
+                out.append({'repose_angle_deg': ang + 0.8 * n * rng.standard_normal(),
+                            'repose_angle_surface_deg': ang + 0.3 * n * rng.standard_normal(),
+                            'pile_height_m': 1e-3 * (H + 0.1 * n * rng.standard_normal()),
+                            'base_radius_m': 1e-3 * (R + 0.5 * n * rng.standard_normal())})
+        return out
+
+
+def truth(name, effects=None, overrides=None, mus=0.5, e=0.45, seed=3, design='synthetic'):
+    T = {'name': name, 'design': design, 'model': 'tied', 'seed': seed, 'baseline': {'mus': mus, 'e': e},
+         'effects': effects or {}, 'replicates': {'incline': 3, 'drop': 3, 'lift': 2},
+         'noise': {'sliding_angle_deg': 0.3, 'restitution': 0.01, 'repose_angle_surface_deg': 0.2,
+                   'pile_height_mm': 0.1, 'base_radius_mm': 0.3}}
+    if overrides:
+        T['overrides'] = overrides
+    return T
+
+
+def diagnose_truth(T, sim=None):
+    sim = sim or FakeSimulator()
+    doc = synth.synthesize(T, sim)
+    name, rows = parse(doc)
+    return report.analyse(rows, 'tied', sim)
+
+
+# ------------------------------------------------------------------------------------------------
+# the pure functions
+# ------------------------------------------------------------------------------------------------
+def test_projector_removes_what_the_parameters_can_absorb():
+    rng = np.random.default_rng(0)
+    Js = rng.normal(size=(8, 2))
+    I = D.identifiability(Js, ['a', 'b'])
+    P = D.projector_out(Js, I['V'], I['pinned'])
+    assert np.allclose(P @ Js, 0, atol=1e-12)
+    d = rng.normal(size=8)
+    assert abs((P @ d) @ Js[:, 0]) < 1e-10
+
+
+def test_score_equals_likelihood_ratio_for_a_linear_effect():
+    rng = np.random.default_rng(1)
+    Js = rng.normal(size=(10, 2))
+    I = D.identifiability(Js, ['a', 'b'])
+    d = rng.normal(size=10)
+    z0 = 3 * d + Js @ np.array([0.5, -0.2]) + 0.1 * rng.normal(size=10)
+    base = D.baseline_fit(z0, Js, I)
+    P = D.projector_out(Js, I['V'], I['pinned'])
+    score = D.score_test(base['z'], P @ d)
+    fit = D.fit_with_effect(z0, Js, I['V'], I['pinned'], lambda s: s * d, 0.0, 10.0)
+    assert score == pytest.approx(base['chi2'] - fit['chi2'], rel=1e-3)
+    assert fit['s'] == pytest.approx(3.0, abs=0.15)
+
+
+def test_one_repose_angle_pins_one_combination_of_mus_and_mur():
+    # one observable sensitive to two parameters: rank 1, the second combination is unpinned
+    Js = np.array([[14.0 * 0.1, 60 * 0.01]]) / 0.8
+    I = D.identifiability(Js, ['mus', 'mur'])
+    assert I['pinned'] == 1
+    assert I['sv'][1] == pytest.approx(0.0, abs=1e-12)
+    w = I['combos'][0][1]
+    assert set(w) == {'mus', 'mur'}
+
+
+def test_effect_curve_interpolates_and_extrapolates():
+    g = D.effect_curve([1.0, 2.0], np.array([[1.0, 3.0]]))
+    assert g(0.0)[0] == 0 and g(0.5)[0] == pytest.approx(0.5) and g(1.5)[0] == pytest.approx(2.0)
+    assert g(3.0)[0] == pytest.approx(5.0)
+
+
+def test_total_sigma_adds_simulation_noise():
+    s = D.total_sigma([0.3], [0.4], [4])
+    assert s[0] == pytest.approx(math.sqrt(0.09 + 0.04))
+
+
+# ------------------------------------------------------------------------------------------------
+# the whole diagnosis on the test double
+# ------------------------------------------------------------------------------------------------
+def test_null_case_reports_no_significant_gap():
+    res = diagnose_truth(truth('null'))
+    assert not res['gap'], res['verdict']
+    assert res['verdict'] == 'no significant gap'
+
+
+@pytest.mark.parametrize('effect,level', [('rolling_resistance', 0.08), ('moisture_cohesion', 0.12),
+                                          ('wall_friction', 0.25), ('size_dispersion', 0.2), ('shape', 1.0)])
+def test_withheld_effect_is_ranked_first_and_the_gap_shrinks(effect, level):
+    res = diagnose_truth(truth(effect, {effect: level}))
+    assert res['gap']
+    assert res['ranking'][0] == effect, (res['verdict'], res['ranking'])
+    assert res['heldout']['shrink'] > 0.3, res['heldout']
+    assert res['effects'][effect]['level'] == pytest.approx(level, rel=0.35, abs=0.02)
+
+
+def test_wall_friction_is_largely_absorbed_on_single_seed_tests():
+    # a single seed on a plate sees only the seed-wall friction: the tied mus absorbs the effect entirely
+    sim = FakeSimulator(noise=0.0)
+    doc = synth.synthesize(truth('w', {'wall_friction': 0.2}, design='single'), sim)
+    name, rows = parse(doc)
+    res = report.analyse(rows, 'tied', sim)
+    assert res['effects']['wall_friction']['detectable'] < D.DETECTABLE
+    assert res['effects']['wall_friction']['absorbed'] > 0.95
+
+
+def test_out_of_library_effect_is_not_attributed_with_confidence():
+    ov = [{'when': {'experiment': 'drop', 'drop_height': 0.02}, 'params': {'e_seed_wall': 0.75}},
+          {'when': {'experiment': 'drop', 'drop_height': 0.1}, 'params': {'e_seed_wall': 0.62}}]
+    res = diagnose_truth(truth('ool', overrides=ov))
+    assert res['gap']
+    assert not res['confident'], res['verdict']
+    assert res['verdict'].startswith('none of the candidates')
+
+
+def test_model_side_runs_are_shared_between_cases():
+    sim = FakeSimulator()
+    rows = designs.skeleton_rows('synthetic')
+    model_table(rows, 'tied', sim)
+    n1 = len(sim.asked)
+    model_table(rows, 'tied', sim)
+    assert len(sim.asked) == n1          # identical settings: identical run keys (the cache serves them)
+
+
+def test_report_is_written(tmp_path):
+    sim = FakeSimulator()
+    doc = synth.synthesize(truth('rr', {'rolling_resistance': 0.08}), sim)
+    name, rows = parse(doc)
+    res, path = report.run(rows, name, 'tied', sim, tmp_path / 'rep')
+    text = path.read_text()
+    assert 'Verdict' in text and 'Identifiability' in text and 'rolling_resistance' in text
+    for f in ('residual_map.png', 'ranking.png', 'before_after.png', 'diagnosis.json'):
+        assert (tmp_path / 'rep' / f).stat().st_size > 0
+
+
+def test_holdout_split_predicts_the_lift_from_single_seed_tests():
+    sim = FakeSimulator()
+    doc = synth.synthesize(truth('rr', {'rolling_resistance': 0.08}), sim)
+    name, rows = parse(doc)
+    res = report.analyse(rows, 'tied', sim, holdout_experiments=['lift'])
+    H = res['heldout']
+    assert H['mode'] == 'split'
+    assert all(math.isnan(z) for r, z in zip(res['rows'], H['z_before']) if r.experiment != 'lift')
+    assert H['gap_before'] > 2        # single-seed tests say nothing of rolling resistance
