@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -82,6 +82,22 @@ metering: setup
 # the device's STL files (mm) and wheel checks for paper 2's defaults (geometry/device/)
 metering-geometry: setup
 	$(PY) -m seeddem.metering_geometry --out geometry/device
+
+
+# Sim-to-real gap diagnosis (issue 6, seeddem/gap/): runs shared through results/gap/_runs (run cache).
+#   make gap DATA=data.json [MODEL=tied|per_material] [HOLDOUT=lift]  -> results/gap/<name>/report.md
+#   make gap-synth TRUTH=truth.toml OUT=data.json                      (truth format: README, designs/gap/truth)
+#   make gap-validate                                                  -> results/gap-validate/summary.md
+gap: setup
+	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT)) $(if $(OUT),--out $(OUT))
+
+gap-synth: setup
+	@test -n "$(TRUTH)" -a -n "$(OUT)" || { echo "usage: make gap-synth TRUTH=truth.toml OUT=data.json"; exit 2; }
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) synth $(TRUTH) $(OUT)
+
+gap-validate: setup
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) validate $(if $(TRUTH_DIR),--truth-dir $(TRUTH_DIR)) $(if $(OUT),--out $(OUT))
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo
