@@ -48,6 +48,17 @@ def sweep_table(results, fills):
     return rows
 
 
+def step_sizes(sub, est):
+    """(difference, difference / its standard error) between consecutive levels of one sweep."""
+    out = []
+    for a, b in zip(sub, sub[1:]):
+        va, vb = a[est], b[est]
+        (ma, sa), (mb, sb) = a[f"{est}_mean_sd"], b[f"{est}_mean_sd"]
+        se = (sa ** 2 / max(1, len(va)) + sb ** 2 / max(1, len(vb))) ** 0.5
+        out.append((mb - ma, (mb - ma) / se if se > 0 else float("inf")))
+    return out
+
+
 def strictly_increasing(values):
     return all(b > a for a, b in zip(values, values[1:]))
 
@@ -55,7 +66,12 @@ def strictly_increasing(values):
 def run(out, fidelity="smoke", fills=3, jobs=1, log=sys.stderr):
     out = Path(out)
     results = run_study("cylinder_lift.py", trend_runs(fidelity, fills), out, jobs=jobs, log=log)
-    rows = sweep_table(results, fills)
+    return report(out, sweep_table(results, fills), fidelity, fills)
+
+
+def report(out, rows, fidelity, fills):
+    """trend.csv, trend.md, trend.png from the sweep rows; returns (rows, verdict)."""
+    out = Path(out)
     csv = ["sweep,level,n_done,image_mean_deg,image_sd_deg,surface_mean_deg,surface_sd_deg"]
     md = [f"# Repose-angle trends, `{fidelity}` tier, {fills} fills per level", "",
           "| sweep | level | fills done | image angle (deg) | surface angle (deg) |", "|---|---|---|---|---|"]
@@ -70,8 +86,13 @@ def run(out, fidelity="smoke", fills=3, jobs=1, log=sys.stderr):
         for est in ("image", "surface"):
             means = [r[f"{est}_mean_sd"][0] for r in sub]
             verdict[(name, est)] = strictly_increasing(means) and all(r["n_done"] == fills for r in sub)
+            steps = ", ".join(f"{d:+.2f}° ({z:+.1f} se)" for d, z in step_sizes(sub, est))
             md.append(f"- {name}, {est} estimator: means {', '.join(f'{m:.2f}' for m in means)} → "
-                      f"{'strictly increasing' if verdict[(name, est)] else 'NOT strictly increasing'}")
+                      f"{'strictly increasing' if verdict[(name, est)] else 'NOT strictly increasing'}; "
+                      f"steps {steps}")
+    md.append("")
+    md.append("A step is the difference of two level means; se = its standard error from the fill-to-fill "
+              "standard deviations, sqrt(sd1²/n1 + sd2²/n2). A step under 2 se is within the fill noise.")
     failed = [(r["sweep"], r["level"], why) for r in rows for why in r["failed"]]
     if failed:
         md += ["", "Failed runs (not averaged): " + "; ".join(f"{a}={b}: {c}" for a, b, c in failed)]
