@@ -106,6 +106,20 @@ def section_metering(out, fidelity):
               "`make metering-supplementary`, `make metering-speed`)"]
     return lines
 
+def section_gap(out, jobs):
+    """Issue 6: the sim-to-real gap diagnosis on the embedded physical data, both ways round (smoke model;
+    runs cached in results/gap/_runs)."""
+    from .gap import realcase
+    t0 = time.time()
+    lines = ["", "## 5. Sim-to-real gap diagnosis on the physical data (smoke model)", "",
+             "Paper 2's sliding angles and restitution per material and paper 1's five repose trials; model "
+             "`per_material` (seed-seed and per-material seed-wall friction and restitution), candidate effects "
+             "`rolling_resistance`, `shape`, `size_dispersion`, `moisture_cohesion`, `wall_friction`.", ""]
+    lines += realcase.run(out / "gap", jobs=1)
+    lines += ["", f"(section wall time {time.time() - t0:.0f} s)"]
+    return lines
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="results/demo")
@@ -114,6 +128,7 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--skip-lift", action="store_true", help="only the seconds-long sections")
     ap.add_argument("--skip-metering", action="store_true", help="no fluted-wheel run")
+    ap.add_argument("--skip-gap", action="store_true", help="no gap diagnosis (issue 6)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -130,6 +145,9 @@ def main(argv=None):
         if not a.skip_metering:
             print(f"demo: fluted-wheel meter at {a.fidelity} ...", file=sys.stderr, flush=True)
             lines += section_metering(out, a.fidelity)
+        if not a.skip_gap:
+            print("demo: sim-to-real gap diagnosis on the physical data ...", file=sys.stderr, flush=True)
+            lines += section_gap(out, a.jobs)
         lines += ["", f"Total demo wall time: {time.time() - t0:.0f} s.", ""]
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)

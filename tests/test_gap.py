@@ -44,7 +44,8 @@ class FakeSimulator:
             elif exp == 'drop':
                 h = P['drop_height']
                 e = 0.6 * P['e_seed_wall'] + 0.04 * lv - bond * 0.01 / h + 0.01 * n * rng.standard_normal()
-                out.append({'e_rebound_mean': e, 'e_rebound_se': 0.01 * n})
+                out.append({'e_rebound_mean': e, 'e_rebound_se': 0.01 * n,
+                            'drops': [{'e_rebound': e + 0.03 * n * rng.standard_normal()} for _ in range(8)]})
             else:
                 ang = (8 + 14 * mus_s + 4 * mus_w + 60 * mur + 10 * P.get('size_sd', 0.0) + 25 * bond - 2.5 * lv
                        + 1.0 * P['e_seed_seed'])

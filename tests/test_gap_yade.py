@@ -18,7 +18,7 @@ EFFECTS = ['shape', 'moisture_cohesion', 'wall_friction']
 
 def _truth(name, effects, seed):
     return {'name': name, 'design': 'ci', 'model': 'tied', 'seed': seed, 'baseline': {'mus': 0.50, 'e': 0.45},
-            'effects': effects, 'replicates': {'incline': 2, 'drop': 2},
+            'effects': effects, 'replicates': {'incline': 1, 'drop': 1},
             'noise': {'sliding_angle_deg': 0.5, 'restitution': 0.015}}
 
 

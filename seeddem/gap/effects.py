@@ -44,6 +44,8 @@ EXPERIMENTS = {
         defaults={'wall_material': 'steel', 'pose': 'flat'},
         observables={
             'sliding_angle_deg': dict(range=(0.0, 90.0), unit='deg', read=_mean_move_angle, se=_se_move_angle,
+                                      each=lambda r: [x['angle_deg'] for x in r.get('runs', [])
+                                                      if x.get('angle_deg') is not None],
                                       doc='tilt at which the seed moves (mean over start orientations); '
                                           'paper 2: mu_s = tan(angle)'),
         }),
@@ -55,6 +57,7 @@ EXPERIMENTS = {
         observables={
             'restitution': dict(range=(0.0, 1.0), unit='-', read=lambda r: r['e_rebound_mean'],
                                 se=lambda r: r.get('e_rebound_se'),
+                                each=lambda r: [d['e_rebound'] for d in r.get('drops', [])],
                                 doc='orientation-mean sqrt(H/h0) (paper 2 eq. 5)'),
         }),
     'lift': dict(
@@ -109,7 +112,8 @@ SCENE_FIXED = {
                           'template': 'geometry/templates/paper1_fit8.json'},
     'single_drop.py': {'fidelity': 'smoke', 'n_orientations': 32,
                        'template': 'geometry/templates/paper1_fit8.json'},
-    'cylinder_lift.py': {'fidelity': 'smoke'},     # 250 fit4 seeds, modulus x 0.001, lift 0.05 m/s
+    'cylinder_lift.py': {'fidelity': 'smoke', 'n_seeds': 150},   # smoke tier (fit4, modulus x 0.001,
+                                                                   # lift 0.05 m/s) with 150 seeds
 }
 BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 'restitution_basis': 'edem'}
 

@@ -23,9 +23,9 @@ Truth format (every key but ``name`` optional; see designs/gap/truth/*.toml)::
     when = { experiment = "drop", drop_height = 0.02 }    # the point matches (all keys optional)
     params = { e_seed_wall = 0.6 }
 
-    [replicates]                       # truth runs per point (different seeds): one replicate each
-    incline = 3
-    drop = 3
+    [replicates]                       # truth runs per point (different seeds). Single-seed tests:
+    incline = 1                        # every start orientation of a run is one measured seed (3 tilts,
+    drop = 1                           # 32 drops per run); the lift: one fill = one trial
     lift = 1
 
     [noise]                            # measurement noise sd added to every replicate, per observable
@@ -51,7 +51,7 @@ from .simulate import Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
               'stated_sd', 'description')
-DEFAULT_REPLICATES = {'incline': 3, 'drop': 3, 'lift': 1}
+DEFAULT_REPLICATES = {'incline': 1, 'drop': 1, 'lift': 1}
 
 
 def load_truth(path):
@@ -123,15 +123,18 @@ def synthesize(T, sim, log=sys.stderr):
             obs = {}
             for o in pt['observables']:
                 vals = []
+                each = EXPERIMENTS[exp]['observables'][o].get('each')
                 for g in got:
                     if g is None:
                         continue
-                    v = read_observable(exp, o, g)
-                    sd = float(noise.get(o, 0.0))
-                    if sd > 0:
-                        v += float(rng.normal(0.0, sd))
-                    lo, hi = EXPERIMENTS[exp]['observables'][o]['range']
-                    vals.append(round(min(max(v, lo), hi), 6))
+                    # single-seed tests: every orientation of a truth run is one measured seed
+                    vs = each(g) if each is not None else [read_observable(exp, o, g)]
+                    for v in vs:
+                        sd = float(noise.get(o, 0.0))
+                        if sd > 0:
+                            v += float(rng.normal(0.0, sd))
+                        lo, hi = EXPERIMENTS[exp]['observables'][o]['range']
+                        vals.append(round(min(max(v, lo), hi), 6))
                 if not vals:
                     raise InputError('%s/%s' % (exp, pt['id']), 'every truth run failed: %s' % sim.failures)
                 entry = {'values': vals}

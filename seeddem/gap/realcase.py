@@ -1,0 +1,47 @@
+"""The real case (issue 6, part 6): the diagnosis on the embedded physical data, both ways round.
+
+1. calibrate on the single-seed tests (paper 2: sliding angles and restitution per material), predict the
+   repose angle (paper 1's five trials) -- ``--holdout lift``;
+2. calibrate on the repose angle, predict the single-seed tests -- ``--holdout incline,drop``;
+3. everything together (leave-one-out before/after).
+Model ``per_material``; the model side is cached in results/gap/_runs (shared with the validation suite).
+"""
+import sys
+import time
+from pathlib import Path
+
+from . import data as gdata
+from . import report
+from .simulate import DEFAULT_CACHE, Simulator
+
+SPLITS = (('single-seed tests -> repose angle', ['lift']),
+          ('repose angle -> single-seed tests', ['incline', 'drop']),
+          ('all data (leave-one-out)', None))
+
+
+def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr):
+    """Write one report per split under ``out``; return markdown lines summarising them."""
+    out = Path(out)
+    name, rows, doc = gdata.load(gdata.PHYSICAL)
+    sim = Simulator(cache, jobs=jobs, log=log)
+    t0 = time.time()
+    lines = []
+    for title, hold in SPLITS:
+        sub = out / ('physical' + ('-holdout-' + '-'.join(hold) if hold else ''))
+        res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json')
+        H = res['heldout']
+        lines.append('- **%s**: %s; held-out gap %.2f -> %.2f with `%s` (shrink %s); baseline chi2 %.1f on %d dof. '
+                     'Report: [%s](%s)' % (title, res['verdict'], H['gap_before'], H['gap_after'], res['best'],
+                                            '%.0f %%' % (100 * H['shrink']) if H['shrink'] == H['shrink'] else '—',
+                                            res['base']['chi2'], res['base']['dof'], path, path))
+        if hold == ['lift']:
+            lift = [(r, z) for r, z in zip(res['rows'], H['z_before']) if r.experiment == 'lift']
+            for r, z in lift:
+                pred = r.mean - z * res['sigma'][res['rows'].index(r)]
+                lines.append('  Predicted repose angle from the single-seed tests: %.2f deg (smoke model) against '
+                             'the measured %.2f ± %.2f deg (%+.1f sigma).' % (pred, r.mean, r.sd, -z))
+    lines.append('')
+    lines.append('(%d model-side simulations used, %d new, %.0f s; the smoke-tier cone holds 150 seeds, a '
+                 '~10 mm pile: its angle is not paper 1\'s, so the repose gap measures the tier as much as the '
+                 'physics -- see the reports)' % (len(sim.asked), sim.simulated, time.time() - t0))
+    return lines
