@@ -323,12 +323,14 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     atomic_write_json(out / "design.json", {"study": exp, "fidelity": fidelity, "runs": runs})
     timeout = TIMEOUT_S.get(fidelity) if timeout is None else timeout
     _log(log, f"{exp}: {len(runs)} runs at `{fidelity}`")
-    # settings paper 2 printed a rate for run first, the shortest (fastest wheel) first among them: an
-    # interrupted study has the most comparisons
-    order = sorted(range(len(runs)), key=lambda i: (paper_rate(runs[i][1].get("wheel_speed_rpm", 47.85),
-                                                              runs[i][1].get("groove_radius", 0.003),
-                                                              runs[i][1].get("groove_count", 20))[0] is None,
-                                                   1.0 / runs[i][1].get("wheel_speed_rpm", 47.85), i))
+    # settings paper 2 printed a rate for (and its 47.85 r/min operating point) run first, the shortest (fastest
+    # wheel) first among them: an interrupted study has the most comparisons
+    def first(p):
+        n = p.get("wheel_speed_rpm", 47.85)
+        known = paper_rate(n, p.get("groove_radius", 0.003), p.get("groove_count", 20))[0] is not None
+        return (not (known or abs(n - P.P2_TARGET_SPEED_RPM) < 1e-9), 1.0 / n)
+
+    order = sorted(range(len(runs)), key=lambda i: (first(runs[i][1]), i))
     results = _run_study([runs[i] for i in order], out, jobs, timeout, log)
     results = {n: results[n] for n, _ in runs}
     _snapshots(results)
