@@ -41,3 +41,19 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     assert sh['attributed']
     assert sh['heldout']['gap_after'] < sh['heldout']['gap_before']
     print('CI gap test: %d simulations, %.0f s' % (sim.simulated, time.time() - t0))
+
+
+@requires_yade
+def test_cohesion_raises_the_sliding_angle_of_a_sphere_as_coulomb_says(tmp_path):
+    """One sphere, one contact, pull F = B m g: it slides when m g sin(a) = mu (m g cos(a) + B m g),
+    i.e. tan(a) = mu (1 + B / cos(a)). contact_laws' cohesion option must give that angle."""
+    import math
+    from seeddem.runner import run_scene
+    mu, B = 0.4, 0.5
+    r = run_scene('single_incline.py', dict(fidelity='smoke', body='sphere', mus_seed_wall=mu, mur_seed_wall=0.5,
+                                            cohesion_bond=B, seed=1), tmp_path, timeout=300)
+    assert r.ok, r.reason
+    a = math.radians(r.result['angle_slide_mean_deg'])
+    lhs, rhs = math.tan(a), mu * (1 + B / math.cos(a))
+    assert lhs == pytest.approx(rhs, rel=0.02), (math.degrees(a), lhs, rhs)
+    assert r.result['contact_law']['cohesion']['bond'] == B

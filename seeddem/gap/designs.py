@@ -11,7 +11,6 @@ DESIGNS = {
             {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
         'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
             {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
-            {'id': 'h100', 'conditions': {'drop_height': 0.1}, 'observables': ['restitution']},
             {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
         'lift': {'fixed': {'wall_material': 'steel'}, 'points': [
             {'id': 'steel', 'conditions': {},
@@ -23,7 +22,6 @@ DESIGNS = {
             {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
         'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
             {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
-            {'id': 'h100', 'conditions': {'drop_height': 0.1}, 'observables': ['restitution']},
             {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
     },
     # the CI test (tests/test_gap_yade.py): three single-seed points

@@ -24,7 +24,8 @@ ALPHA_GAP = 0.01        # baseline chi2 p-value below this: a significant gap
 ALPHA_EFFECT = 0.01     # family-wise level of the effect tests (Bonferroni over the candidates)
 ALPHA_FIT = 0.01        # after adding the best effect, its chi2 p-value must be above this to "explain"
 PIN_SV = 1.0            # a parameter combination is pinned when its singular value >= 1 (+-1 scale unit)
-ISOLABLE_COS = 0.95     # |cos| of two compensated signatures above this: too alike to tell apart
+ISOLABLE_COS = 0.95     # cos of two compensated signatures above this: too alike to tell apart (signed: every
+                        # effect level is >= 0, so opposite signatures are told apart by their sign)
 CLEAR_MARGIN = 4.0      # best effect's delta-chi2 must beat the runner-up by this to be "clear"
 DETECTABLE = 1.0        # |compensated signature| (in sigma) at the top probe below this: invisible
 GRID = 121              # levels searched per effect (continuous effects)
@@ -214,7 +215,7 @@ def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=N
         for o in names_e:
             if o != best:
                 c = iso[tuple(sorted((best, o)))]
-                if abs(c) >= ISOLABLE_COS and out_eff[o]['detectable'] >= DETECTABLE:
+                if c >= ISOLABLE_COS and out_eff[o]['detectable'] >= DETECTABLE:   # signed: levels are >= 0
                     alike.append(o)
     if not gap:
         verdict = 'no significant gap'

@@ -105,6 +105,16 @@ class Theta:
             return False
         return True
 
+    def acts(self, scene, conditions):
+        """Does it change the observables (a finite difference is needed)? Restitution does not act on a
+        seed on a slowly tilting plate (its value is still set, so that runs stay the same settings)."""
+        if scene == 'single_incline.py' and all(s.startswith('e_') for s in self.sets):
+            return False
+        if scene == 'cylinder_lift.py' and all(s.startswith('e_') for s in self.sets):
+            return False          # cost: paper 1's screening (Table 3) gives e 0.4 -> 0.6 about -0.8 deg, below the
+                                  # smoke lift's fill scatter; no finite difference is run for it there
+        return self.applies(scene, conditions)
+
 
 # the model's fixed settings per scene (its fidelity): the same seed clump in both single-seed tests
 SCENE_FIXED = {
@@ -118,7 +128,7 @@ SCENE_FIXED = {
 BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 'restitution_basis': 'edem'}
 
 #: replicate runs per setting on the model side: (centre, finite-difference, effect probe)
-REPLICATES = {'single_incline.py': (2, 1, 1), 'single_drop.py': (2, 1, 1), 'cylinder_lift.py': (3, 1, 1)}
+REPLICATES = {'single_incline.py': (2, 1, 1), 'single_drop.py': (2, 1, 1), 'cylinder_lift.py': (2, 1, 1)}
 
 
 def _tied():

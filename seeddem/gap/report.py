@@ -126,7 +126,7 @@ def _where(res):
         else:
             r, zz, p = worst
             rel = (p - r.mean) / r.mean * 100 if r.mean else float('nan')
-            lines.append('- **%s**: the model is %s %s by %.1f sigma (model %.4g vs measured %.4g, %+.1f %%) at %s; '
+            lines.append('- **%s**: model %s %s by %.1f sigma (model %.4g vs measured %.4g, %+.1f %%) at %s; '
                          'rms over the experiment %.2f.' % (exp, r.observable, 'high' if zz < 0 else 'low',
                                                           abs(zz), p, r.mean, rel, _label(r), rms))
             if len(items) > 2:
@@ -205,8 +205,9 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
             E['p_after'], 100 * E['absorbed'], E['detectable']))
     L += ['', '![ranking](ranking.png)', '', '### Isolability', '',
           'Cosine between the compensated signatures (what is left after projecting out the baseline '
-          'parameters). |cos| >= %g: too alike to tell apart on these experiments.' % D.ISOLABLE_COS, '']
-    alike = [(a, b, c) for (a, b), c in res['isolability'].items() if abs(c) >= D.ISOLABLE_COS
+          'parameters). cos >= %g: too alike to tell apart on these experiments (effect levels are >= 0, so '
+          'opposite signatures are told apart by their sign).' % D.ISOLABLE_COS, '']
+    alike = [(a, b, c) for (a, b), c in res['isolability'].items() if c >= D.ISOLABLE_COS
              and res['effects'][a]['detectable'] >= D.DETECTABLE and res['effects'][b]['detectable'] >= D.DETECTABLE]
     invisible = [e for e in res['effects'] if res['effects'][e]['detectable'] < D.DETECTABLE]
     if invisible:
@@ -215,7 +216,7 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
     for a, b, c in alike:
         L.append('- **%s** and **%s** leave signatures too alike (cos %.2f). %s' % (a, b, c, separating_hint([a, b], rows)))
     if not alike and not invisible:
-        L.append('- Every pair of candidates is separable here (all |cos| < %g).' % D.ISOLABLE_COS)
+        L.append('- Every pair of candidates is separable here (all cos < %g).' % D.ISOLABLE_COS)
     L += ['', '| | ' + ' | '.join(res['effects']) + ' |', '|---' * (len(res['effects']) + 1) + '|']
     for a in res['effects']:
         L.append('| %s | ' % a + ' | '.join(
@@ -233,9 +234,9 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
         if not math.isnan(zb):
             L.append('| %s | %+.2f | %+.2f |' % (_label(r), zb, za))
     L += ['', '![before / after](before_after.png)', '', '## 5. Cost', '',
-          'Model-side runs: %d settings × replicates = %d run requests, %d distinct runs (shared cache `%s`); '
+          'Model-side runs: %d run requests, %d distinct runs (shared cache `%s`); '
           'simulated in this call: %d (%.0f s); diagnosis wall time %.0f s. Missing model points: %s.'
-          % (res['table']['n_unique_runs'], res['table']['n_requests'], res['table']['n_unique_runs'],
+          % (res['table']['n_requests'], res['table']['n_unique_runs'],
              sim.cache_dir, sim.simulated, sim.wall_s, t_wall, ', '.join(res['missing']) or 'none'), '',
           'Thresholds (fixed): ' + ', '.join('%s = %g' % kv for kv in D.THRESHOLDS.items()) + '.']
     atomic_write_text(out / 'report.md', '\n'.join(L) + '\n')

@@ -143,7 +143,7 @@ def model_table(rows, model, sim, effects=None):
         R0, Rfd, Rp = REPLICATES[scene]
         plan[(exp, pt)] = {'c': add(None, exp, cond, {}, None, R0), 'fd': {}, 'eff': {}}
         for t in thetas:
-            if t.applies(scene, cond):
+            if t.acts(scene, cond):
                 plan[(exp, pt)]['fd'][t.name] = add(None, exp, cond, {t.name: t.start + t.step}, None, Rfd)
         for e in effects:
             for lv in EFFECTS[e].probes_for(scene):
