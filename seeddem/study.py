@@ -193,14 +193,15 @@ def write_batch_table(study_dir, items, name="batch.table"):
 
 def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=sys.stderr, *,
               runner=None, scheduler=None, client=None, catalogue=None, retries=1, validate=True,
-              wait_poll_s=2.0):
+              timeouts=None, wait_poll_s=2.0):
     """runs: list of (name, params) or (name, params, script). Returns {name: RunResult} in the given order.
 
     ``jobs``: parallel runs (None: one per core; ignored by the Dask runner, which submits every run and
     lets the scheduler queue them, unless ``$JOBS`` is set); ``threads``: YADE
     threads per run (None: ``$THREADS`` or 1); ``catalogue``: path of the SQLite catalogue (default
     ``$SEEDDEM_CATALOGUE`` or ``results/catalogue.sqlite``); ``retries``: automatic retries of a retryable
-    fault; ``validate=False`` skips the parameter schema (scripts that are not scenes, e.g. test faults)."""
+    fault; ``validate=False`` skips the parameter schema (scripts that are not scenes, e.g. test faults);
+    ``timeouts``: {run name: seconds} overriding ``timeout`` for those runs."""
     study_dir = Path(study_dir)
     threads = threads or _env_int("THREADS", 1)
     runner, scheduler = _resolve_runner(runner, scheduler, client)
@@ -267,7 +268,8 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
                 out[r.name] = rr
         elif todo:
             def one(r):
-                return r.name, _run_one(cat, owner, runner, client, r, threads, timeout, retries, prog, wait_poll_s)
+                t = (timeouts or {}).get(r.name, timeout)
+                return r.name, _run_one(cat, owner, runner, client, r, threads, t, retries, prog, wait_poll_s)
 
             pool = ThreadPoolExecutor(max_workers=jobs)
             try:

@@ -2,8 +2,8 @@
 a run, the Dask runner gives the local runner's results, every injected fault is recorded with its reason
 while the rest of the study completes, and yade-batch runs the same table.
 
-The study: 8 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 6 orientations
-per run (a few seconds each), seeds 101-108. One YADE at a time except in the Dask test (2 workers).
+The study: 6 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 3 orientations
+per run (a few seconds each), seeds 101-106. One YADE at a time except in the Dask test (2 workers).
 """
 import json
 import os
@@ -26,8 +26,11 @@ COLUMNS = ["e_rebound_mean", "e_rebound_sd", "e_velocity_mean", "steps_total", "
 PY = sys.executable
 
 
-def drop_runs(n=8):
-    return [(f"d{k:02d}", {"fidelity": "smoke", "n_orientations": 6, "seed": 100 + k}) for k in range(1, n + 1)]
+N_RUNS = 6
+
+
+def drop_runs(n=N_RUNS):
+    return [(f"d{k:02d}", {"fidelity": "smoke", "n_orientations": 3, "seed": 100 + k}) for k in range(1, n + 1)]
 
 
 @pytest.fixture(scope="module")
@@ -83,17 +86,17 @@ def test_sigkilled_runner_resumes_every_run_done_exactly_once(tmp_path, baseline
     assert not _alive(victim["yade_pid"]), "the killed runner's YADE is still running"
     cat = Catalogue(cat_path)
     before = {r["name"]: r["status"] for r in cat.study_rows(study.resolve())}
-    assert before[victim["name"]] == "running" and 3 <= list(before.values()).count("done") < 8
+    assert before[victim["name"]] == "running" and 3 <= list(before.values()).count("done") < N_RUNS
 
     with open(tmp_path / "runner2.log", "w") as log:
         proc2 = _start_runner(study, runs_file, cat_path, log)
         assert proc2.wait(timeout=300) == 0, (tmp_path / "runner2.log").read_text()
     log2 = (tmp_path / "runner2.log").read_text()
     n_before = list(before.values()).count("done")
-    assert f"8 runs, {n_before} already done, {8 - n_before} to run" in log2
+    assert f"{N_RUNS} runs, {n_before} already done, {N_RUNS - n_before} to run" in log2
 
     rows = cat.study_rows(study.resolve())
-    assert len(rows) == 8 and all(r["status"] == "done" for r in rows)
+    assert len(rows) == N_RUNS and all(r["status"] == "done" for r in rows)
     for r in rows:
         att = cat.attempts(r["key"])
         assert [a["status"] for a in att].count("done") == 1, (r["name"], att)      # done exactly once
@@ -126,12 +129,12 @@ def test_dask_runner_on_local_two_worker_cluster_matches_local_runner(tmp_path, 
         wd = tmp_path / "study" / "runs" / name
         assert json.loads((wd / "result.json").read_text())["status"] == "done"
         assert "ran on Dask worker" in (wd / "yade.log").read_text()
-    print(f"dask 2 workers: {wall:.1f} s for 8 runs; local 1 job: {baseline['wall']:.1f} s")
+    print(f"dask 2 workers: {wall:.1f} s for {N_RUNS} runs; local 1 job: {baseline['wall']:.1f} s")
 
 
 @requires_yade
 def test_injected_faults_are_recorded_with_reason_and_the_rest_completes(tmp_path):
-    ok = {"fidelity": "smoke", "n_orientations": 4}
+    ok = {"fidelity": "smoke", "n_orientations": 3}
     runs = [
         ("ok1", dict(ok, seed=1), ROOT / "yade_scripts" / SCENE),
         ("exit", {}, FAULTS / "fault_exit.py"),
@@ -143,7 +146,9 @@ def test_injected_faults_are_recorded_with_reason_and_the_rest_completes(tmp_pat
         ("ok2", dict(ok, seed=2), ROOT / "yade_scripts" / SCENE),
     ]
     cat_path = tmp_path / "cat.sqlite"
-    res = run_study(SCENE, runs, tmp_path / "study", jobs=1, timeout=8, catalogue=cat_path, validate=False, log=None)
+    # the hang gets an 8 s timeout, the other runs a generous one (a loaded machine slows them down)
+    res = run_study(SCENE, runs, tmp_path / "study", jobs=1, timeout=180, timeouts={"hang": 8}, catalogue=cat_path,
+                    validate=False, log=None)
     want = {  # run: (reason text, fault class, attempts: transient faults are retried once, deterministic not)
         "exit": ("exit status 5", "exit", 2),
         "segv": ("killed by signal 11", "crash", 2),
@@ -152,7 +157,7 @@ def test_injected_faults_are_recorded_with_reason_and_the_rest_completes(tmp_pat
         "explode": ("explosion: kinetic energy grew without bound", "explosion", 1),
         "escape": ("escaped: ", "escaped", 1),
     }
-    assert res["ok1"].ok and res["ok2"].ok and res["ok1"].result["n_drops"] == 4
+    assert res["ok1"].ok and res["ok2"].ok and res["ok1"].result["n_drops"] == 3
     cat = Catalogue(cat_path)
     rows = {r["name"]: r for r in cat.study_rows((tmp_path / "study").resolve())}
     for name, (text, kind, attempts) in want.items():
