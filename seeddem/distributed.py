@@ -52,9 +52,9 @@ def _portable(script):
 
 def remote_run(script, params, threads, timeout):
     """Runs on a Dask worker: one YADE run in a temporary directory; returns its files and status."""
-    from . import PROJECT_ROOT as root
-    from .catalogue import code_version
-    from .runner import run_scene
+    from seeddem import PROJECT_ROOT as root
+    from seeddem.catalogue import code_version
+    from seeddem.runner import run_scene
     sc = Path(script)
     if not sc.is_absolute():
         sc = root / sc
@@ -72,6 +72,16 @@ def remote_run(script, params, threads, timeout):
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _task():
+    """remote_run as a function pickled by value. The scheduler unpickles task graphs: a module-level
+    function would be pickled by reference and need seeddem on the scheduler's path too (only the workers,
+    which run it, need the checkout)."""
+    def seeddem_run(script, params, threads, timeout):
+        import importlib
+        return importlib.import_module("seeddem.distributed").remote_run(script, params, threads, timeout)
+    return seeddem_run
+
+
 def _rewrite(obj, old, new):
     if isinstance(obj, str):
         return obj.replace(old, new) if old in obj else obj
@@ -87,12 +97,13 @@ def run_on_dask(client, script, params, workdir, threads=1, timeout=None, code=N
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "result.json").unlink(missing_ok=True)
-    fut = client.submit(remote_run, _portable(script), params, threads, timeout, pure=False,
+    fut = client.submit(_task(), _portable(script), params, threads, timeout, pure=False,
                         key=f"seeddem-{name}-{(key or '')[:12]}-{os.urandom(3).hex()}")
     try:
         out = fut.result()
     except Exception as e:                 # lost worker, KilledWorker, connection closed, ...
-        return RunResult(status="failed", reason=f"worker: the Dask task failed ({type(e).__name__}: {e})",
+        why = " ".join(str(e).split())
+        return RunResult(status="failed", reason=f"worker: the Dask task failed ({type(e).__name__}: {why})",
                          workdir=workdir, log_path=None, params=params)
     finally:
         fut.release()
