@@ -70,8 +70,9 @@ bench: setup
 
 # Paper 2's fluted-wheel metering (issue 5, seeddem/metering.py): results/metering-<study>/<tier>/ (make metering:
 # results/metering/<tier>/{l4,supplementary,speed}/). SOURCE=paper analyses paper 2's own tables; SET="name=value ..."
-# adds scene parameters (SI) to every run; ALLOW_MISSING=1 analyses without failed runs; OUT=dir; TIMEOUT=s per run.
-METER_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) $(if $(ALLOW_MISSING),--allow-missing) \
+# adds scene parameters (SI) to every run; ALLOW_MISSING=1 analyses without failed runs; NO_RUN=1 analyses the runs
+# already done without simulating; OUT=dir; TIMEOUT=s per run.
+METER_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) $(if $(ALLOW_MISSING),--allow-missing) $(if $(NO_RUN),--no-run) \
 	$(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
 metering-l4 metering-supplementary metering-speed: setup
 	$(PY) -m seeddem.metering $(patsubst metering-%,%,$@) $(METER_ARGS)

@@ -309,9 +309,31 @@ def _analysis_body(summary_path):
     return Path(summary_path).read_text().splitlines()[1:]
 
 
+def existing_results(out, runs):
+    """{name: RunResult} of the runs already done in ``out/runs/<name>/`` with these parameters; the others
+    as failed 'not run' (``--no-run``: analyse what a study has, e.g. one stopped at a time budget)."""
+    from .runner import RunResult
+    res = {}
+    for name, p in runs:
+        f = Path(out) / "runs" / name / "result.json"
+        data = None
+        if f.exists():
+            try:
+                data = json.loads(f.read_text())
+            except ValueError:
+                data = None
+        same = data is not None and data.get("status") == "done" and all(
+            data.get("params", {}).get(k) == v for k, v in p.items())
+        res[name] = (RunResult(status="done", result=data, workdir=f.parent, returncode=0,
+                               wall_time_s=data.get("wall_time_s", 0.0)) if same else
+                     RunResult(status="failed", reason="not run (--no-run)", workdir=f.parent))
+    return res
+
+
 def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overrides=None, timeout=None,
-                  allow_missing=False, log=sys.stderr):
-    """One study; returns a dict with the summary path and the figures."""
+                  allow_missing=False, log=sys.stderr, run=True):
+    """One study; returns a dict with the summary path and the figures. ``run=False``: no simulation, the
+    runs already done are analysed (the rest are reported as not run)."""
     exp = STUDIES[study]
     out = Path(out or RESULTS_DIR / exp / (fidelity if source == "sim" else "paper" if source == "paper" else "csv"))
     out.mkdir(parents=True, exist_ok=True)
@@ -331,7 +353,7 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
         return (not (known or abs(n - P.P2_TARGET_SPEED_RPM) < 1e-9), 1.0 / n)
 
     order = sorted(range(len(runs)), key=lambda i: (first(runs[i][1]), i))
-    results = _run_study([runs[i] for i in order], out, jobs, timeout, log)
+    results = _run_study([runs[i] for i in order], out, jobs, timeout, log) if run else existing_results(out, runs)
     results = {n: results[n] for n, _ in runs}
     _snapshots(results)
     csv_path, head, rows = write_runs_csv(out, spec, runs, results)
@@ -425,6 +447,7 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], help="name=value scene parameter for every run (SI)")
     ap.add_argument("--timeout", type=float, default=None, help="per run, seconds")
     ap.add_argument("--allow-missing", action="store_true")
+    ap.add_argument("--no-run", action="store_true", help="analyse the runs already done, simulate nothing")
     a = ap.parse_args(argv)
     try:
         overrides = parse_set(a.set)
@@ -442,7 +465,8 @@ def main(argv=None):
             out = (base / s if a.study == "all" else base) if base else (
                 RESULTS_DIR / "metering" / (a.fidelity if a.source == "sim" else "paper" if a.source == "paper"
                                             else "csv") / s if a.study == "all" else None)
-            res = run_one_study(s, out, a.fidelity, a.source, a.jobs, overrides, a.timeout, a.allow_missing)
+            res = run_one_study(s, out, a.fidelity, a.source, a.jobs, overrides, a.timeout, a.allow_missing,
+                                run=not a.no_run)
             print(res["summary"])
             if res.get("failed"):
                 code = 1
