@@ -418,6 +418,7 @@ class Catalogue:
 
     def finish(self, key, owner, status, reason, fault, wall_time_s, workdir, log_path=None):
         now = time.time()
+        reason = " ".join(str(reason or "").split())          # one line in the catalogue and in reports
         with self.tx() as c:
             row = c.execute("SELECT attempts, started_at, host, runner FROM runs WHERE key=?", (key,)).fetchone()
             c.execute("INSERT OR REPLACE INTO attempts (key, attempt, status, reason, fault, host, runner, "

@@ -96,6 +96,9 @@ def test_a_killed_runners_run_is_requeued_and_its_orphan_killed(tmp_path):
     other = C.Catalogue(tmp_path / "cat.sqlite")
     state = other.claim("K", f"{C.HOST}:1:{C._proc_start(1)}", "local")
     assert state[0] == "running"
+    # another host's runner is alive while its heartbeat is fresh
+    now = time.time()
+    assert C.owner_alive("elsewhere:42:7", now - 10, now) and not C.owner_alive("elsewhere:42:7", now - 1000, now)
 
 
 def test_status_report_shows_progress_and_failures(tmp_path):

@@ -114,12 +114,11 @@ def test_sigkilled_runner_resumes_every_run_done_exactly_once(tmp_path, baseline
 
 @requires_yade
 def test_dask_runner_on_local_two_worker_cluster_matches_local_runner(tmp_path, baseline):
-    from distributed import Client, LocalCluster
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
-        t0 = time.time()
-        res = run_study(SCENE, drop_runs(), tmp_path / "study", client=client, timeout=300,
-                        catalogue=tmp_path / "cat.sqlite", log=None)
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        t0 = time.time()          # as RUNNER=dask SCHEDULER=tcp://... does it: the runner connects itself
+        res = run_study(SCENE, drop_runs(), tmp_path / "study", runner="dask", scheduler=cluster.scheduler_address,
+                        timeout=300, catalogue=tmp_path / "cat.sqlite", log=None)
         wall = time.time() - t0
     assert all(r.ok for r in res.values()), {n: r.reason for n, r in res.items() if not r.ok}
     assert study_table(res, COLUMNS) == baseline["table"]
