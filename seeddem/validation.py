@@ -197,8 +197,21 @@ def register_observation_check(kind, fn):
     return fn
 
 
+def _builtin_observation_checks():
+    """The gap diagnosis's own format check (seeddem.gap.data.load), registered once it is importable."""
+    if "gap_observations" in OBSERVATION_CHECKS:
+        return
+    try:
+        from .gap import data as gap_data
+    except Exception:                     # not there (yet) or broken: only explicitly registered checks apply
+        return
+    OBSERVATION_CHECKS.setdefault("gap_observations", gap_data.load)
+
+
 def check_observations(path, kind=None):
-    """Observation data (measured values the simulations are compared with), checked before a diagnosis."""
+    """Observation data (measured values the simulations are compared with), checked before a diagnosis.
+    ``kind``: a registered check ('gap_observations': seeddem.gap.data's schema); None: the only one."""
+    _builtin_observation_checks()
     path = Path(path)
     if not path.exists():
         raise InputError("observations", f"cannot read {path} (no such file)")

@@ -36,6 +36,7 @@ def test_good_inputs_pass():
 
 def test_observation_hook_runs_the_registered_check(tmp_path, monkeypatch):
     monkeypatch.setattr(validation, "OBSERVATION_CHECKS", {})
+    monkeypatch.setattr(validation, "_builtin_observation_checks", lambda: None)
     seen = []
 
     def check(path):
@@ -52,3 +53,12 @@ def test_observation_hook_runs_the_registered_check(tmp_path, monkeypatch):
         validation.check_observations(tmp_path / "bad.csv", "metering_rate")
     with pytest.raises(InputError, match="did you mean 'metering_rate'"):
         validation.check_observations(tmp_path / "good.csv", "metering_rat")
+
+
+def test_gap_observation_data_is_checked_by_the_gap_diagnosis_schema(tmp_path):
+    gap = pytest.importorskip("seeddem.gap.data")
+    assert validation.check_observations(gap.PHYSICAL, "gap_observations")
+    bad = tmp_path / "obs.json"
+    bad.write_text('{"schema": "seeddem.gap_observations/1", "name": "x", "experiments": {"inclin": {}}}')
+    with pytest.raises(InputError):
+        validation.check_observations(bad, "gap_observations")
