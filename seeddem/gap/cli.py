@@ -36,7 +36,11 @@ def cmd_diagnose(a):
             raise InputError('--holdout', 'no experiment %r in the data' % h)
     out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else ''))))
     sim = Simulator(a.cache, jobs=a.jobs)
-    res, path = report.run(rows, name, model, sim, out, hold or None, a.data)
+    effs = [e for e in (a.effects or '').split(',') if e] or None
+    for e in effs or ():
+        if e not in EFFECTS:
+            raise InputError('--effects', 'unknown effect %r; accepted: %s' % (e, ', '.join(EFFECTS)))
+    res, path = report.run(rows, name, model, sim, out, hold or None, a.data, effs)
     print('%s: %s -> %s' % (name, res['verdict'], path))
     return 0
 
@@ -198,6 +202,7 @@ def main(argv=None):
     d.add_argument('--model', choices=list(MODELS))
     d.add_argument('--holdout', help='comma-separated experiments predicted, not fitted')
     d.add_argument('--out')
+    d.add_argument('--effects', help='comma-separated candidate effects (default: the whole library)')
     s = sub.add_parser('synth')
     s.add_argument('truth')
     s.add_argument('out')

@@ -127,8 +127,9 @@ SCENE_FIXED = {
 }
 BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 'restitution_basis': 'edem'}
 
-#: replicate runs per setting on the model side: (centre, finite-difference, effect probe)
-REPLICATES = {'single_incline.py': (2, 1, 1), 'single_drop.py': (2, 1, 1), 'cylinder_lift.py': (2, 1, 1)}
+#: replicate runs per setting on the model side: (centre, finite-difference, effect probe). Single-seed tests
+#: need one run per setting: their noise is the within-run scatter of 3 tilts / 32 drops.
+REPLICATES = {'single_incline.py': (1, 1, 1), 'single_drop.py': (1, 1, 1), 'cylinder_lift.py': (2, 1, 1)}
 
 
 def _tied():

@@ -19,7 +19,7 @@ SPLITS = (('single-seed tests -> repose angle', ['lift']),
           ('all data (leave-one-out)', None))
 
 
-def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr):
+def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None):
     """Write one report per split under ``out``; return markdown lines summarising them."""
     out = Path(out)
     name, rows, doc = gdata.load(gdata.PHYSICAL)
@@ -28,7 +28,8 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr):
     lines = []
     for title, hold in SPLITS:
         sub = out / ('physical' + ('-holdout-' + '-'.join(hold) if hold else ''))
-        res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json')
+        res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json',
+                               effects)
         H = res['heldout']
         lines.append('- **%s**: %s; held-out gap %.2f -> %.2f with `%s` (shrink %s); baseline chi2 %.1f on %d dof. '
                      'Report: [%s](%s)' % (title, res['verdict'], H['gap_before'], H['gap_after'], res['best'],
@@ -41,6 +42,8 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr):
                 lines.append('  Predicted repose angle from the single-seed tests: %.2f deg (smoke model) against '
                              'the measured %.2f ± %.2f deg (%+.1f sigma).' % (pred, r.mean, r.sd, -z))
     lines.append('')
+    if effects is not None:
+        lines.append('Candidates tested: %s.' % ', '.join(effects))
     lines.append('(%d model-side simulations used, %d new, %.0f s; the smoke-tier cone holds 150 seeds, a '
                  '~10 mm pile: its angle is not paper 1\'s, so the repose gap measures the tier as much as the '
                  'physics -- see the reports)' % (len(sim.asked), sim.simulated, time.time() - t0))

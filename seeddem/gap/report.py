@@ -293,8 +293,8 @@ def summary(res):
     }
 
 
-def run(rows, name, model, sim, out, holdout_experiments=None, data_path=None):
+def run(rows, name, model, sim, out, holdout_experiments=None, data_path=None, effects=None):
     t0 = time.time()
-    res = analyse(rows, model, sim, holdout_experiments)
+    res = analyse(rows, model, sim, holdout_experiments, effects)
     path = write_report(res, out, name, sim, time.time() - t0, data_path)
     return res, path

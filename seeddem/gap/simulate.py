@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..study import run_study
-from .effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, REPLICATES, SCENE_FIXED
+from .effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, REPLICATES, SCENE_FIXED, SINGLE_SCENES
 
 DEFAULT_CACHE = Path('results/gap/_runs')
 
@@ -146,6 +146,9 @@ def model_table(rows, model, sim, effects=None):
             if t.acts(scene, cond):
                 plan[(exp, pt)]['fd'][t.name] = add(None, exp, cond, {t.name: t.start + t.step}, None, Rfd)
         for e in effects:
+            if e == 'wall_friction' and scene in SINGLE_SCENES and \
+                    any('mus_seed_wall' in t.sets and t.acts(scene, cond) for t in thetas):
+                continue       # one seed on a plate: dmu_wall is exactly a shift of a baseline parameter
             for lv in EFFECTS[e].probes_for(scene):
                 plan[(exp, pt)]['eff'][(e, lv)] = add(None, exp, cond, {}, (e, lv), Rp)
     res = sim.run(reqs)
@@ -200,9 +203,14 @@ def model_table(rows, model, sim, effects=None):
                     Rfd[j] = max(1, len(v))
         for e in effects:
             levels = eff[e]['levels']
+            scene = EXPERIMENTS[r.experiment]['scene']
+            if e == 'wall_friction' and scene in SINGLE_SCENES:
+                jw = [j for j, t in enumerate(thetas) if 'mus_seed_wall' in t.sets and t.name in pl['fd']]
+                if jw:         # the signature is the baseline parameter's own sensitivity times the level
+                    eff[e]['delta'][i, :] = J[i, jw[0]] * np.asarray(levels, float)
+                    continue
             for k, lv in enumerate(levels):
                 ids = pl['eff'].get((e, lv))
-                scene = EXPERIMENTS[r.experiment]['scene']
                 if ids is None:
                     if EFFECTS[e].probes_for(scene):   # this scene probes other levels: interpolate later
                         eff[e]['delta'][i, k] = np.nan

@@ -138,6 +138,13 @@ def synthesize(T, sim, log=sys.stderr):
                 if not vals:
                     raise InputError('%s/%s' % (exp, pt['id']), 'every truth run failed: %s' % sim.failures)
                 entry = {'values': vals}
+                if len(vals) >= 2 and len(set(vals)) == 1:
+                    # every value alike (e.g. a seed that rolls away at 0 deg, clipped at the range end): the
+                    # scatter says nothing; the truth's noise sd (or stated sd) is written instead
+                    entry['sd'] = float(stated.get(o, noise.get(o, 0.0)) or 0.0) or None
+                    if entry['sd'] is None:
+                        raise InputError('noise.%s' % o, 'all values of %s/%s are equal: give a noise or stated '
+                                                        'sd' % (exp, pt['id']))
                 if len(vals) < 2:
                     if o not in stated:
                         raise InputError('stated_sd.%s' % o, 'one replicate of %s/%s: the truth file must state '
