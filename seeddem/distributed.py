@@ -99,8 +99,13 @@ def run_on_dask(client, script, params, workdir, threads=1, timeout=None, code=N
     (workdir / "result.json").unlink(missing_ok=True)
     fut = client.submit(_task(), _portable(script), params, threads, timeout, pure=False,
                         key=f"seeddem-{name}-{(key or '')[:12]}-{os.urandom(3).hex()}")
+    wait = None if not timeout else 2 * timeout + 600     # the worker kills YADE at `timeout`; this is a backstop
     try:
-        out = fut.result()
+        out = fut.result(timeout=wait)
+    except TimeoutError:
+        fut.cancel()
+        return RunResult(status="failed", reason=f"timeout: the Dask task gave no answer within {wait:.0f} s "
+                         "(cancelled)", workdir=workdir, log_path=None, params=params)
     except Exception as e:                 # lost worker, KilledWorker, connection closed, ...
         why = " ".join(str(e).split())
         return RunResult(status="failed", reason=f"worker: the Dask task failed ({type(e).__name__}: {why})",
