@@ -132,8 +132,13 @@ def run_scene(script, params, workdir, threads=1, timeout=None, validate=True, o
         log.write("$ " + " ".join(cmd) + "\n")
         log.flush()
         # own process group, so a timeout kills YADE and anything it started
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=str(workdir),
-                                env=env, start_new_session=True)
+        try:
+            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=str(workdir),
+                                    env=env, start_new_session=True)
+        except OSError as e:
+            log.write(f"cannot start {cmd[0]}: {e}\n")
+            return RunResult(status="failed", reason=f"exit status 127 (cannot start {cmd[0]}: {e.strerror})",
+                             returncode=127, workdir=workdir, log_path=log_path, params=p)
         if on_start is not None:
             try:
                 on_start(proc.pid)

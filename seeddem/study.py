@@ -323,7 +323,8 @@ def _copy_result(src, dst, data):
             tmp = dst / f".{f.name}.copy"
             shutil.copyfile(f, tmp)
             os.replace(tmp, dst / f.name)
-    data = dict(data, reused_from=str(src))
+    from .distributed import _rewrite
+    data = dict(_rewrite(data, str(src.resolve()), str(dst.resolve())), reused_from=str(src))
     atomic_write_json(dst / "result.json", data)
     return data
 

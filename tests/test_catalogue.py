@@ -140,3 +140,34 @@ def test_progress_bar_and_tables_never_carry_failed_runs():
     assert study_table(res, ["x", "n.y"]).splitlines() == ["run,status,x,n.y,reason", "a,done,1.5,2,",
                                                            "b,failed,,,nan: bad"]
     assert "FAILED b [nan]: nan: bad" in summary_text("s", res)
+
+
+def test_a_done_run_is_reused_by_another_study_and_an_adopted_one_is_not(tmp_path, monkeypatch):
+    """No simulator here: YADE is pointed at a missing binary, so any run that is not reused fails."""
+    from seeddem import runner, study
+    from seeddem.io import atomic_write_json
+    monkeypatch.setattr(runner, "YADE", str(tmp_path / "no-yade"))
+    monkeypatch.setattr(runner, "_SETPRIV", None)
+    monkeypatch.setattr(C, "_YADE_VERSION", {})
+    db = tmp_path / "cat.sqlite"
+    runs = [("a", {"fidelity": "smoke", "seed": 1, "n_orientations": 2})]
+    # a run done in study s1 (its result file and catalogue row as the runner leaves them)
+    r = study.prepare_runs("single_drop.py", runs, tmp_path / "s1")[0]
+    cat = C.Catalogue(db)
+    cat.register((tmp_path / "s1").resolve(), "a", r.key, r.script, r.full, r.comp, r.wd)
+    cat.claim(r.key, C.this_owner(), "local")
+    atomic_write_json(r.wd / "result.json", {"status": "done", "e_rebound_mean": 0.5, "wall_time_s": 1.0,
+                                             "params": {"output": str((r.wd / "result.json").resolve())}})
+    cat.finish(r.key, C.this_owner(), "done", "", "", 1.0, r.wd, r.wd / "yade.log")
+    res = study.run_study("single_drop.py", runs, tmp_path / "s2", catalogue=db, log=None)
+    assert res["a"].ok and res["a"].result["e_rebound_mean"] == 0.5
+    assert res["a"].result["params"]["output"] == str((tmp_path / "s2" / "runs" / "a" / "result.json").resolve())
+    assert [a["status"] for a in cat.attempts(r.key)] == ["done"]          # never recomputed
+    # a pre-catalogue result (key.txt) is adopted where it lies, but never lent to another study
+    runs_b = [("b", {"fidelity": "smoke", "seed": 2, "n_orientations": 2})]
+    wd = tmp_path / "s3" / "runs" / "b"
+    atomic_write_json(wd / "result.json", {"status": "done", "e_rebound_mean": 0.1, "wall_time_s": 1.0})
+    (wd / "key.txt").write_text(study.params_hash("single_drop.py", runs_b[0][1]) + "\n")
+    assert study.run_study("single_drop.py", runs_b, tmp_path / "s3", catalogue=db, log=None)["b"].ok
+    other = study.run_study("single_drop.py", runs_b, tmp_path / "s4", catalogue=db, log=None)["b"]
+    assert not other.ok and "cannot start" in other.reason
