@@ -128,8 +128,10 @@ def step_state(phase):
 
 
 def _step_state(phase):
-    v2, vmax = 0.0, 0.0
-    out = []
+    """Drop seeds that left the plate; return (ke, vmax): ke is the mean kinetic energy per seed of all
+    but the fastest ``rest_trim`` fraction (the static criterion: one rattler rocking on its undamped
+    rolling spring at 5 cm/s would otherwise hold a pile of 1000 seeds above 1 mm/s rms for seconds)."""
+    out, mv2, vmax = [], [], 0.0
     for c in cids:
         if c in lost:
             continue
@@ -139,16 +141,20 @@ def _step_state(phase):
             out.append(c)
             continue
         v = s.vel.norm()
-        v2 += s.mass * v * v
+        mv2.append(s.mass * v * v)
         vmax = max(vmax, v)
     for c in out:
         lost.add(c)
         O.bodies.erase(c, True)
-    n = len(cids) - len(lost)
-    ke = 0.5 * v2 / max(1, n)
+    n = len(mv2)
+    mv2.sort()
+    n_trim = int(P['rest_trim'] * n)
+    kept = mv2[:n - n_trim] if n_trim else mv2
+    ke = 0.5 * sum(kept) / max(1, len(kept))
+    ke_all = 0.5 * sum(mv2) / max(1, n)
     rise = cone_rise()
     trace.append([O.time, phase, ke, vmax, rise, len(O.interactions),
-                  {k: float(e) for k, e in O.energy.items()} if O.trackEnergy else {}])
+                  {k: float(e) for k, e in O.energy.items()} if O.trackEnergy else {}, ke_all, n_trim])
     if not (math.isfinite(ke) and math.isfinite(vmax)):
         fail(P, 'nan: non-finite velocities at t=%.4f s (%s)' % (O.time, phase), trace=trace[-20:])
     if vmax > P['explode_speed']:
@@ -299,7 +305,10 @@ res.update({
     'n_struck_off': struck, 'fill_height_m': fill_height, 'n_jammed': n_jammed,
     'phases': t_phase, 'template': T['name'], 'n_spheres_per_seed': int(len(sph)),
     'contact_law': C.describe(), 'pile_csv': pile_csv,
-    'energy_trace': [[t, ph, ke, vm, rise, ni, en] for t, ph, ke, vm, rise, ni, en in trace],
+    # per check: t, phase, ke per seed (criterion: fastest rest_trim fraction left out), max speed, cone rise,
+    # interactions, O.energy terms (fill only unless track_energy='all'), ke per seed of all seeds, seeds left out
+    'energy_trace': trace,
+    'n_rattlers_left_out': trace[-1][8],
     'ke_static_per_seed_J': ke_static, 'energy_balance': energy_balance, 'timing': timing,
     'steps_per_s': O.iter / max(1e-9, sum(ph['wall_s'] for ph in t_phase.values())),
 })
