@@ -33,6 +33,7 @@ from ..errors import InputError
 from .effects import EXPERIMENTS
 
 SCHEMA = 'seeddem.gap_observations/1'
+TOP_KEYS = ('schema', 'name', 'description', 'experiments', 'model_hint', 'generated_by', 'notes', 'source')
 PHYSICAL = Path(__file__).resolve().parent / 'data' / 'physical.json'
 
 
@@ -90,6 +91,10 @@ def parse(doc, origin='data'):
         raise InputError(origin, 'must be a JSON object with "experiments"')
     if doc.get('schema', SCHEMA) != SCHEMA:
         raise InputError('schema', 'must be %r, got %r' % (SCHEMA, doc.get('schema')))
+    for k in doc:
+        if k not in TOP_KEYS:
+            raise InputError(k, 'unknown key of the observation file; accepted: %s%s' % (
+                ', '.join(TOP_KEYS), _did_you_mean(k, TOP_KEYS)))
     name = doc.get('name', 'data')
     if not isinstance(name, str) or not name or any(c in name for c in '/\\ '):
         raise InputError('name', 'must be a non-empty string without slashes or spaces, got %r' % (name,))

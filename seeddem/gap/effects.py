@@ -123,7 +123,7 @@ SCENE_FIXED = {
     'single_drop.py': {'fidelity': 'smoke', 'n_orientations': 32,
                        'template': 'geometry/templates/paper1_fit8.json'},
     'cylinder_lift.py': {'fidelity': 'smoke', 'n_seeds': 150},   # smoke tier (fit4, modulus x 0.001,
-                                                                   # lift 0.05 m/s) with 150 seeds
+                                                                   # lift 0.05 m/s) with 150 seeds (cost; 100 seeds: too small a pile for the image estimator)
 }
 BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 'restitution_basis': 'edem'}
 

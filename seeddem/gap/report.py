@@ -203,6 +203,9 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
         L.append('| %d | %s | %s = %s | %.2f | %.2g | %.2f | %.2f (%.2g) | %.0f %% | %.2f |' % (
             k + 1, e, EFFECTS[e].param, _fmt(E['level'], 3), E['dchi2'], E['p_effect'], E['score'], E['chi2'],
             E['p_after'], 100 * E['absorbed'], E['detectable']))
+    for e, E in res['table']['effects'].items():
+        if E.get('missing'):
+            L.append('- `%s`: probe run failed at %s (signature taken as 0 there).' % (e, ', '.join(E['missing'])))
     L += ['', '![ranking](ranking.png)', '', '### Isolability', '',
           'Cosine between the compensated signatures (what is left after projecting out the baseline '
           'parameters). cos >= %g: too alike to tell apart on these experiments (effect levels are >= 0, so '

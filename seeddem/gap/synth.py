@@ -116,6 +116,7 @@ def synthesize(T, sim, log=sys.stderr):
            'description': T.get('description', 'synthetic data from a truth file (gap-synth)'),
            'generated_by': 'seeddem.gap.synth (truth not included: the diagnosis never reads it)',
            'experiments': {}}
+    notes = []
     for exp, block in design.items():
         pts = []
         for pt in block['points']:
@@ -135,8 +136,9 @@ def synthesize(T, sim, log=sys.stderr):
                             v += float(rng.normal(0.0, sd))
                         lo, hi = EXPERIMENTS[exp]['observables'][o]['range']
                         vals.append(round(min(max(v, lo), hi), 6))
-                if not vals:
-                    raise InputError('%s/%s' % (exp, pt['id']), 'every truth run failed: %s' % sim.failures)
+                if not vals:       # the "lab" could not measure it (e.g. no pile to fit): no data point
+                    notes.append('%s/%s/%s: not measured (every truth run failed)' % (exp, pt['id'], o))
+                    continue
                 entry = {'values': vals}
                 if len(vals) >= 2 and len(set(vals)) == 1:
                     # every value alike (e.g. a seed that rolls away at 0 deg, clipped at the range end): the
@@ -151,8 +153,12 @@ def synthesize(T, sim, log=sys.stderr):
                                                              'its sd' % (exp, pt['id']))
                     entry['sd'] = float(stated[o])
                 obs[o] = entry
-            pts.append({'id': pt['id'], 'conditions': pt['conditions'], 'observables': obs})
-        doc['experiments'][exp] = {'fixed': block.get('fixed', {}), 'points': pts}
+            if obs:
+                pts.append({'id': pt['id'], 'conditions': pt['conditions'], 'observables': obs})
+        if pts:
+            doc['experiments'][exp] = {'fixed': block.get('fixed', {}), 'points': pts}
+    if notes:
+        doc['notes'] = notes
     parse(doc)       # the output must pass the same validation as real data
     return doc
 
