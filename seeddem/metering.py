@@ -148,6 +148,22 @@ def snapshot_png(result, path):
     return path
 
 
+def bed_solid_fraction(result):
+    """Solid fraction of the seed bed in the box at the mid-window snapshot: seeds (clump centres, each the mesh
+    volume) in a slab 3-12 mm above the wheel top, from x = 5 mm to 4 mm before the box's right wall (the pile
+    against the brush), over the working length. Compare with ``groove_fill_fraction``."""
+    S = np.loadtxt(result["snapshot_csv"], delimiter=",", skiprows=1, ndmin=2)
+    d = FD.check(result["device"])
+    L = FD.layout(d)
+    R = L["R"]
+    z0, z1, x0, x1 = R + 0.003, R + 0.012, 0.005, L["box_right_x"] - 0.004
+    ids = np.unique(S[:, 4])
+    C = np.array([S[S[:, 4] == i, :3].mean(axis=0) for i in ids])
+    sel = (C[:, 2] > z0) & (C[:, 2] < z1) & (C[:, 0] > x0) & (C[:, 0] < x1)
+    v_seed = result["seed_mass_kg"] / result["params"]["density_seed"]
+    return float(sel.sum() * v_seed / ((z1 - z0) * (x1 - x0) * 2 * L["y_half"]))
+
+
 def _snapshots(results):
     for r in results.values():
         if not r.ok or not r.result.get("snapshot_csv"):
@@ -198,6 +214,15 @@ def paper_rate(speed, radius_m, count):
     return None, ""
 
 
+def _bed(r):
+    if not r.ok or not r.result.get("snapshot_csv"):
+        return ""
+    try:
+        return bed_solid_fraction(r.result)
+    except (OSError, ValueError, KeyError):
+        return ""
+
+
 def comparison(out, runs, results):
     """Our rate / paper 2's rate wherever the paper printed one (Table 9 first, then Table 8)."""
     rows = []
@@ -211,11 +236,14 @@ def comparison(out, runs, results):
         rows.append([name, p.get("wheel_speed_rpm", 47.85), 1e3 * p.get("groove_radius", 0.003),
                      p.get("groove_count", 20), ours if ours is not None else "", ref, src,
                      (ours / ref) if ours is not None else "", r.result.get("seeds_per_groove", "") if r.ok else "",
-                     r.result.get("groove_fill_fraction", "") if r.ok else ""])
+                     r.result.get("groove_fill_fraction", "") if r.ok else "", _bed(r),
+                     ref / (p.get("wheel_speed_rpm", 47.85) / 60.0) / (1e3 * p.get("density_seed", 1083.0) *
+                                                                     FD.groove_volume_per_rev(FD.check(p)))])
     h = ("Run", "Speed (r/min)", "r_w (mm)", "z_w", "Ours (g/s)", "Paper 2 (g/s)", "Source", "Ours / paper",
-         "Seeds per groove", "Groove fill (mass / (rho V_groove))")
+         "Seeds per groove", "Groove fill (mass / (rho V_groove))", "Bed solid fraction in the box",
+         "Paper 2's implied groove fill")
     tables.write_table(Path(out) / "comparison", h, rows, "Our metering rate against paper 2 (EDEM)",
-                       formats={j: (lambda v: v if isinstance(v, str) else f"{v:.4g}") for j in (1, 4, 5, 7, 8, 9)})
+                       formats={j: (lambda v: v if isinstance(v, str) else f"{v:.4g}") for j in (1, 4, 5, 7, 8, 9, 10, 11)})
     return rows
 
 
