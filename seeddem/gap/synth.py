@@ -9,6 +9,7 @@ Truth format (every key but ``name`` optional; see designs/gap/truth/*.toml)::
 
     name = "rolling_resistance_high"   # name of the data set (results/gap/<name>/)
     design = "synthetic"               # experiments and conditions (seeddem.gap.designs.DESIGNS)
+    experiments = ["incline", "drop"]  # optional: only these experiments of the design are measured
     model = "tied"                     # how [baseline] names map to scene parameters (effects.MODELS)
     seed = 11                          # truth run seeds 100000 + 1000 seed + replicate; noise RNG seed
 
@@ -50,7 +51,7 @@ from .effects import EFFECTS, EXPERIMENTS, MODELS
 from .simulate import Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
-              'stated_sd', 'description')
+              'stated_sd', 'description', 'experiments')
 DEFAULT_REPLICATES = {'incline': 1, 'drop': 1, 'lift': 1}
 
 
@@ -85,8 +86,13 @@ def load_truth(path):
 def synthesize(T, sim, log=sys.stderr):
     """Run the truth and return the observation document."""
     design = DESIGNS[T['design']]
+    if T.get('experiments'):              # only some of the design's experiments were "measured"
+        bad = [e for e in T['experiments'] if e not in design]
+        if bad:
+            raise InputError('experiments', 'not in design %r: %s' % (T['design'], ', '.join(bad)))
+        design = {e: b for e, b in design.items() if e in T['experiments']}
     from .designs import skeleton_rows
-    rows = skeleton_rows(T['design'])
+    rows = [r for r in skeleton_rows(T['design']) if r.experiment in design]
     thetas = thetas_for(T['model'], rows)
     known = {t.name for t in thetas}
     for k in T.get('baseline', {}):
