@@ -72,6 +72,10 @@ def section_lift(out, fidelity, fills, jobs):
 
 
 
+def _f3(v):
+    return "n/a" if v is None else f"{v:.3f}"
+
+
 def section_metering(out, fidelity):
     """One fluted-wheel run at paper 2's operating point (r_w 3 mm, z_w 20, 47.85 r/min) against 3.79 g/s."""
     from . import metering
@@ -89,8 +93,8 @@ def section_metering(out, fidelity):
               f"| metering rate (g/s) | **{res['metering_rate_g_s']:.3f}** (target {tgt:g}; ours / target "
               f"{res['metering_rate_g_s'] / tgt:.3f}) |",
               f"| sd, CV over {len(res['subwindow_rates_g_s'])} sub-windows | {res['rate_sd_g_s']:.3f} g/s, "
-              f"{res['rate_cv']:.3f} |",
-              f"| CV over single groove periods (pulsation) | {res['groove_period_cv']:.3f} |",
+              f"{_f3(res['rate_cv'])} |",
+              f"| CV over single groove periods (pulsation) | {_f3(res['groove_period_cv'])} |",
               f"| seeds per groove | {res['seeds_per_groove']:.2f} |",
               f"| groove fill (mass per rev / (density x groove volume)) | {res['groove_fill_fraction']:.3f} |",
               f"| start-up excluded, window (s) | {res['startup_s']:.2f}, {res['window_s']:.2f} |",
