@@ -270,6 +270,8 @@ def rate_plot(out, runs, results, spec, fit=None):
     series["paper 2 Table 8 (L4 runs)"] = (x8, P.P2_TABLE8_RATE_G_S, None)
     series["paper 2: 3.79 g/s at 47.85 r/min"] = ([P.P2_TARGET_SPEED_RPM], [TARGET], None)
     x_t = float(stats.inverse_linear(fit, TARGET)) if fit is not None and fit.slope > 0 else None
+    if x_t is not None and not 0 < x_t <= 1.25 * max(P.P2_TABLE9_SPEED_RPM):
+        x_t = None                           # far outside the tested speeds: stated in summary.md, not drawn
     return plots.rate_vs_speed_plot(Path(out) / "rate_vs_speed.png", series, TARGET, x_t,
                                     xlabel="wheel speed (r/min)", ylabel="metering rate (g/s)")
 
