@@ -177,10 +177,10 @@ def write_validation(out, cases, sim, wall):
     for t in R:
         L.append('| %s | ' % t + ' | '.join(str(R[t][k]) for k in EFFECTS) + ' |')
     atomic_write_text(out / 'summary.md', '\n'.join(L) + '\n')
-    atomic_write_json(out / 'summary.json', {'cases': cases, 'ranked_first': len(first), 'in_library': len(inlib),
+    atomic_write_json(out / 'summary.json', report._clean({'cases': cases, 'ranked_first': len(first), 'in_library': len(inlib),
                                             'median_shrink': med, 'simulations': len(sim.asked),
                                             'simulation_cost_s': cost, 'wall_s': wall,
-                                            'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s})
+                                            'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s}))
     print('ranked first %d/%d, median shrink %.0f %%, %d simulations, wall %.0f s -> %s' % (
         len(first), len(inlib), 100 * med, len(sim.asked), wall, out / 'summary.md'))
 

@@ -175,8 +175,7 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
                 per_exp.setdefault(r.experiment, set()).add(t.name)
     for exp, ps in per_exp.items():
         L.append('- `%s` is sensitive to: %s.' % (exp, ', '.join(sorted(ps))))
-    L += ['', '## 2. Where the gap lies (baseline calibrated on %s)' %
-          ('all experiments but ' + ', '.join(res['holdout_experiments']) if res['holdout_experiments'] else 'all data'),
+    L += ['', '## 2. Where the gap lies (baseline calibrated on all data; the split is in section 4)',
           '', 'Baseline chi2 = %.2f on %d dof (p = %.3g; threshold %g): %s.' % (
               B['chi2'], B['dof'], B['p'], D.ALPHA_GAP, 'significant gap' if res['gap'] else 'no significant gap'),
           '', 'Calibrated baseline parameters: %s.' % ', '.join(
@@ -269,7 +268,24 @@ def separating_hint(effs, rows):
     return ('To separate them: ' + '; '.join(hints) + '.') if hints else ''
 
 
+def _clean(o):
+    """JSON-safe: NaN / inf -> None (e.g. a p-value on 0 dof, an observable nothing predicts)."""
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.generic):
+        return _clean(o.item())
+    return o
+
+
 def summary(res):
+    return _clean(_summary(res))
+
+
+def _summary(res):
     rows = res['rows']
     E = res['effects']
     return {

@@ -82,7 +82,23 @@ class Simulator:
         for exp, P in requests:
             by_scene.setdefault(EXPERIMENTS[exp]['scene'], {})[_run_name(exp, P)] = P
         results = {}
+        for scene in list(by_scene):
+            # a run that failed deterministically (the scene wrote a 'failed' result for these very
+            # parameters: e.g. a pile that never comes to rest) is not run again: it stays failed
+            for n in list(by_scene[scene]):
+                f = self.cache_dir / 'runs' / n / 'result.json'
+                try:
+                    d = json.loads(f.read_text()) if f.exists() else None
+                except ValueError:
+                    d = None
+                if d and d.get('status') == 'failed':
+                    self.failures[n] = d.get('reason', 'failed')
+                    results[n] = None
+                    self.asked.add(n)
+                    del by_scene[scene][n]
         for scene, runs in by_scene.items():
+            if not runs:
+                continue
             before = {n for n in runs if (self.cache_dir / 'runs' / n / 'result.json').exists()}
             rr = run_study(scene, sorted(runs.items()), self.cache_dir, jobs=self.jobs, timeout=self.timeout,
                            log=self.log)
