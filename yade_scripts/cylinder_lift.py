@@ -115,7 +115,7 @@ m_seed = mass_in / len(cids)
 ke_static = 0.5 * m_seed * P['rest_speed'] ** 2
 t_wall0 = time.time()
 t_python = [0.0]    # wall time in this script's checks between O.run chunks (not in YADE's engines)
-trace = []          # t, phase, ke_per_seed, vmax, rise, n_contacts, O.energy terms
+trace = []          # rows: see 'energy_trace' in the result below
 lost = set()
 
 
@@ -130,7 +130,8 @@ def step_state(phase):
 def _step_state(phase):
     """Drop seeds that left the plate; return (ke, vmax): ke is the mean kinetic energy per seed of all
     but the fastest ``rest_trim`` fraction (the static criterion: one rattler rocking on its undamped
-    rolling spring at 5 cm/s would otherwise hold a pile of 1000 seeds above 1 mm/s rms for seconds)."""
+    rolling spring at 5 cm/s holds a pile of 1000 seeds above 1 mm/s rms, for 0.1-0.2 s of simulated rest
+    in the quick fills measured)."""
     out, mv2, vmax = [], [], 0.0
     for c in cids:
         if c in lost:
