@@ -1019,7 +1019,8 @@ def _step_result(step, r):
 
 # ---------------------------------------------------------------------------------------------- CLI
 
-def _parse_set(items):
+def parse_set(items):
+    """CLI `--set name=value` items -> {name: value} (Python literals where they parse, else strings)."""
     import ast
     out = {}
     for it in items or []:
@@ -1057,7 +1058,7 @@ def main(argv=None):
     try:
         if a.jobs < 1:
             raise InputError("jobs", f"must be an integer >= 1, got {a.jobs}")
-        overrides = _parse_set(a.set)
+        overrides = parse_set(a.set)
         timeout = a.timeout if a.timeout is not None else TIMEOUT_S[a.fidelity]
         if a.step == "calibration":
             rec = calibration(a.out, a.fidelity, a.source, a.jobs, a.allow_missing, overrides, timeout, a.path)

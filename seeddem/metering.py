@@ -21,7 +21,6 @@ fits, CSV + markdown), ``comparison.{csv,md}`` (our rate / paper 2's rate), ``ra
 parameters are reused (seeddem.study), so an interrupted study resumes.
 """
 import argparse
-import ast
 import csv
 import json
 import math
@@ -33,6 +32,7 @@ import numpy as np
 
 from . import PROJECT_ROOT, RESULTS_DIR, YADE_SCRIPTS
 from . import doe, plots, stats, study_paper, tables
+from .calibration import parse_set
 from . import paperdata as P
 from .errors import InputError
 from .factors import load_factor_file
@@ -59,19 +59,6 @@ RESULT_COLUMNS = ("metering_rate_g_s", "rate_sd_g_s", "rate_cv", "groove_period_
 def _log(log, text):
     if log:
         print(text, file=log, flush=True)
-
-
-def parse_set(items):
-    out = {}
-    for it in items or []:
-        if "=" not in it:
-            raise InputError("set", f"must be name=value, got {it!r}")
-        k, v = it.split("=", 1)
-        try:
-            out[k.strip()] = ast.literal_eval(v.strip())
-        except (ValueError, SyntaxError):
-            out[k.strip()] = v.strip()
-    return out
 
 
 # ---------------------------------------------------------------------------------------------- runs
