@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: adaptive gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -17,6 +17,7 @@ help:
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
 	@echo "make bench [TIERS=smoke,quick REPEATS=3] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
+	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
 	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
 	@echo "                 - paper 2's fluted-wheel metering studies (results/metering-<study>/<tier>/)"
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
@@ -58,6 +59,12 @@ CAL_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) --path $(SA_
 	$(foreach s,$(SET),--set $(s))
 pb steepest bbd optimize validate calibration: setup
 	$(PY) -m seeddem.calibration $@ $(CAL_ARGS)
+
+# Adaptive calibration (issue 8, seeddem/adaptive.py): a Gaussian-process surrogate picks each next run;
+# BUDGET = all simulations, validation included (default 8 = 1/4 of paper 1's 34); results/adaptive/
+adaptive: setup
+	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
+	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)

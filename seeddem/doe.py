@@ -61,6 +61,26 @@ def plackett_burman(n_columns, n_runs=None):
     return np.array(rows, dtype=int)[:, :n_columns]
 
 
+#: half-width (coded units) of the starting design of an adaptive calibration: inside the box, so that the
+#: surrogate's first linear trend is measured where the target is most likely, not on the box faces
+INITIAL_SPREAD = 0.5
+
+
+def initial_design(n_factors, spread=INITIAL_SPREAD):
+    """Smallest two-level resolution-III start for ``n_factors`` (main effects estimable), at +-spread coded:
+    2 runs (1 factor), the 2^2 factorial (2), the 2^(3-1) half fraction with C = AB (3: 4 runs), else a
+    Plackett-Burman design."""
+    if n_factors == 1:
+        base = np.array([[-1.0], [1.0]])
+    elif n_factors == 2:
+        base = pyDOE2.ff2n(2)
+    elif n_factors == 3:
+        base = pyDOE2.fracfact("a b ab")
+    else:
+        base = plackett_burman(n_factors).astype(float)
+    return spread * np.asarray(base, float)
+
+
 def same_runs(design_a, design_b, decimals=9):
     """True if two designs contain the same runs (as multisets), whatever their order."""
     a, b = np.round(np.asarray(design_a, float), decimals), np.round(np.asarray(design_b, float), decimals)
@@ -192,6 +212,8 @@ def design_matrix(spec):
         return np.column_stack([np.asarray(lv[j], float)[idx[:, j]] for j in range(len(factors))])
     if spec.design == "sweep":
         return sweep(factors[0].levels)
+    if spec.design == "adaptive":     # the starting runs; the rest are chosen by seeddem.adaptive
+        return _actual_from_coded(initial_design(len(factors)), factors)
     raise InputError("experiment.design", f"unknown design {spec.design!r}")
 
 

@@ -46,7 +46,8 @@ import numpy as np
 
 from .errors import InputError
 
-DESIGNS = ("plackett_burman", "steepest_ascent", "box_behnken", "orthogonal_l4", "full_factorial", "sweep")
+DESIGNS = ("plackett_burman", "steepest_ascent", "box_behnken", "orthogonal_l4", "full_factorial", "sweep",
+           "adaptive")
 KINDS = ("continuous", "integer", "dummy")
 GOALS = ("max", "min", "target")
 _TOP_KEYS = {"schema", "experiment", "response", "fixed", "factors"}
@@ -56,7 +57,8 @@ _RESP_KEYS = {"columns", "goal", "target", "tolerance", "units", "notes"}
 _FACTOR_KEYS = {"symbol", "name", "parameter", "unit", "low", "high", "kind", "dummy", "levels", "start",
                 "step", "column", "notes"}
 _DEFAULT_PREFIX = {"plackett_burman": "pb", "steepest_ascent": "sa", "box_behnken": "bbd",
-                   "orthogonal_l4": "l4_", "full_factorial": "ff", "sweep": "sw"}
+                   "orthogonal_l4": "l4_", "full_factorial": "ff", "sweep": "sw",
+                   "adaptive": "ad"}
 
 
 @dataclass(frozen=True)

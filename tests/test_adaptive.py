@@ -1,0 +1,141 @@
+"""Adaptive calibration (seeddem.surrogate, seeddem.adaptive): the surrogate's maths, and the loop driven by a
+test double of the simulator (FakeLiftSimulator, a known smooth response + seeded noise). The real-YADE run of
+the loop is tests/test_adaptive_yade.py."""
+import json
+
+import numpy as np
+import pytest
+
+from seeddem import adaptive, doe, surrogate
+from seeddem.errors import InputError
+from seeddem.runner import RunResult
+
+
+def test_linear_response_recovered_exactly():
+    rng = np.random.default_rng(1)
+    X = rng.uniform(-1, 1, (7, 3))
+    f = lambda X: 25.0 + 2.0 * X[:, 0] - 1.5 * X[:, 1] + 0.25 * X[:, 2]
+    m = surrogate.gp_fit(X, f(X), noise_sd=1e-6, signal_sd=1.0)
+    Xs = rng.uniform(-1, 1, (50, 3))
+    mean, sd = surrogate.gp_predict(m, Xs)
+    assert np.max(np.abs(mean - f(Xs))) < 1e-8
+    assert np.allclose(m["beta"], [25.0, 2.0, -1.5, 0.25], atol=1e-8)
+    assert np.all(sd >= 0)
+
+
+def test_prediction_sd_grows_away_from_runs_and_noise_is_propagated():
+    X = np.array([[-0.5], [0.0], [0.5]])
+    y = np.array([1.0, 2.0, 3.0])
+    m = surrogate.gp_fit(X, y, noise_sd=0.3)
+    _, sd_in = surrogate.gp_predict(m, [[0.0]])
+    _, sd_out = surrogate.gp_predict(m, [[1.0]])
+    assert 0 < sd_in[0] < 0.3 < sd_out[0]
+
+
+def test_band_probability():
+    assert surrogate.band_probability(25.25, 1e-9, 25.25, 0.49) == pytest.approx(1.0)
+    assert surrogate.band_probability(25.25, 0.49, 25.25, 0.49) == pytest.approx(0.6827, abs=1e-4)
+    assert surrogate.band_probability(30.0, 0.1, 25.25, 0.49) < 1e-12
+    # run noise widens the spread: a run at a point whose mean is exactly on target lands in the band less often
+    assert surrogate.band_probability(25.25, 0.1, 25.25, 0.49, noise_sd=0.4) < \
+        surrogate.band_probability(25.25, 0.1, 25.25, 0.49)
+
+
+def test_loo_residuals_are_standardised():
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (30, 2))
+    y = 3 * X[:, 0] + rng.normal(0, 0.5, 30)
+    z = surrogate.loo_residuals(X, y, noise_sd=0.5)
+    assert 0.5 < np.std(z) < 1.5
+
+
+def test_initial_design_is_orthogonal_resolution_iii():
+    X = doe.initial_design(3)
+    assert X.shape == (4, 3) and np.allclose(np.abs(X), doe.INITIAL_SPREAD)
+    assert doe.is_orthogonal(X / doe.INITIAL_SPREAD) and doe.is_balanced(X / doe.INITIAL_SPREAD)
+
+
+class FakeLiftSimulator:
+    """Test double of the cylinder-lift scene: angle = 21 + 9 (mus - 0.2)/0.6 + 40 (mur_w - 0.01) + 0.5 (e - 0.5)
+    plus N(0, noise) from the run's seed. The target 25.25 deg is reached on a plane through the box."""
+
+    def __init__(self, noise=0.4):
+        self.noise, self.calls = noise, []
+
+    def angle(self, p):
+        return 21.0 + 9.0 * (p["mus_seed_seed"] - 0.2) / 0.6 + 40.0 * (p["mur_seed_wall"] - 0.01) \
+            + 0.5 * (p["e_seed_wall"] - 0.5)
+
+    def __call__(self, script, runs, study_dir, **kw):
+        out = {}
+        for name, p in runs:
+            self.calls.append(name)
+            y = self.angle(p) + np.random.default_rng(p["seed"]).normal(0, self.noise)
+            out[name] = RunResult("done", result={"repose_angle_deg": y, "wall_time_s": 1.0, "cpu_time_s": 1.0,
+                                                  "timing": {"outside_engine_share": 0.01}}, params=p)
+        return out
+
+
+def test_adaptive_reaches_band_with_a_quarter_of_the_protocol(tmp_path):
+    sim = FakeLiftSimulator(noise=0.2)
+    rec = adaptive.calibrate(tmp_path, "quick", budget=8, jobs=2, noise_sd=0.2, run_study_fn=sim, log=None)
+    assert rec["n_simulations"] <= 8 == rec["budget"]
+    assert rec["validated"]
+    # the chosen point's true mean angle is inside the band
+    true = sim.angle(dict(rec["chosen"]))
+    assert abs(true - 25.25) <= 0.49
+    # the region is a surface: it spans most of the weakly acting factor F's range
+    lo, hi = rec["region_ranges"]["F"]
+    assert hi - lo > 0.1
+    for f in ("runs.csv", "runs.md", "region.csv", "history.csv", "validation.md", "adaptive_region.png",
+              "adaptive_progress.png", "loo_predicted_vs_observed.png", "summary.md", "adaptive.json"):
+        assert (tmp_path / f).exists(), f
+    assert "34" in (tmp_path / "summary.md").read_text()
+
+
+class ReseededFake(FakeLiftSimulator):
+    def __init__(self, noise, offset):
+        super().__init__(noise)
+        self.offset = offset
+
+    def __call__(self, script, runs, study_dir, **kw):
+        return super().__call__(script, [(n, dict(p, seed=p["seed"] + 1000 * self.offset)) for n, p in runs],
+                                study_dir, **kw)
+
+
+def test_adaptive_hit_rate_at_the_quick_noise(tmp_path):
+    """At the quick tier's run noise (0.4 deg, about the band's half-width 0.49) over 10 noise draws: the chosen
+    point's true angle is in the band in >= 8, and the 3-fill validation (itself noisy) passes in >= 6."""
+    truly, validated = 0, 0
+    for k in range(10):
+        sim = ReseededFake(0.4, k)
+        rec = adaptive.calibrate(tmp_path / str(k), "quick", run_study_fn=sim, log=None)
+        truly += abs(sim.angle(rec["chosen"]) - 25.25) <= 0.49
+        validated += rec["validated"]
+    assert truly >= 8 and validated >= 6, (truly, validated)
+
+
+def test_adaptive_is_deterministic_given_results(tmp_path):
+    a = adaptive.calibrate(tmp_path / "a", "quick", run_study_fn=FakeLiftSimulator(), log=None)
+    b = adaptive.calibrate(tmp_path / "b", "quick", run_study_fn=FakeLiftSimulator(), log=None)
+    assert a["chosen"] == b["chosen"] and a["validation_angles"] == b["validation_angles"]
+
+
+def test_failed_runs_are_named_and_left_out(tmp_path):
+    sim = FakeLiftSimulator()
+
+    def flaky(script, runs, study_dir, **kw):
+        out = sim(script, runs, study_dir, **kw)
+        if "ad02" in out:
+            out["ad02"] = RunResult("failed", reason="exploded: NaN position", params={})
+        return out
+    rec = adaptive.calibrate(tmp_path, "quick", budget=9, run_study_fn=flaky, log=None)
+    assert ("ad02", "exploded: NaN position") in [tuple(f) for f in rec["failed"]]
+    assert "ad02: exploded" in (tmp_path / "summary.md").read_text()
+
+
+def test_bad_budget_and_noise(tmp_path):
+    with pytest.raises(InputError, match="budget"):
+        adaptive.calibrate(tmp_path, "quick", budget=5, run_study_fn=FakeLiftSimulator(), log=None)
+    with pytest.raises(InputError, match="noise_sd"):
+        adaptive.calibrate(tmp_path, "quick", noise_sd=0, run_study_fn=FakeLiftSimulator(), log=None)
