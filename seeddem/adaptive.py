@@ -50,10 +50,11 @@ RESPONSE = "repose_angle_deg"
 #: total simulations, validation included: 1/4 of paper 1's 34-run protocol
 BUDGET = 8
 N_VALIDATION = 3
-#: fill-to-fill sd of one run's image angle (deg) by tier - the surrogate's known noise. Measured: smoke, the
-#: lift-trend study (15 runs, 3 fills per level: pooled sd 1.0 deg); quick, 3 fills each at the paper-1
-#: optimum and the cross-code settings (pooled sd 0.4 deg over 9 fills; results/lift/, BENCHMARKS.md).
-NOISE_SD = {"smoke": 1.0, "quick": 0.4, "paper": 0.4}
+#: fill-to-fill sd of one run's image angle (deg) by tier - the surrogate's known noise. Measured (pooled
+#: within-setting sd): smoke 1.2 (results/lift-trend/smoke: 5 settings x 3 fills, sd 0.78-1.74); quick 0.8
+#: (results/lift/quick-paper1 and crosscode-hertz_mindlin: 2 settings x 3 fills, sd 0.01 and 1.15); paper:
+#: not measured, the quick value until it is. One quick fill scatters by more than the band's half-width.
+NOISE_SD = {"smoke": 1.2, "quick": 0.8, "paper": 0.8}
 #: stop searching once P(mean angle at the best point in the band) reaches this
 P_STOP = 0.8
 #: a proposal closer than this (coded) to a run already made is not a new experiment

@@ -103,21 +103,21 @@ class ReseededFake(FakeLiftSimulator):
                                 study_dir, **kw)
 
 
-def test_adaptive_hit_rate_at_the_quick_noise(tmp_path):
-    """At the quick tier's run noise (0.4 deg, about the band's half-width 0.49) over 10 noise draws: the chosen
+def test_adaptive_hit_rate_at_half_the_band(tmp_path):
+    """At a run noise of 0.4 deg (most of the band's half-width 0.49), over 10 noise draws: the chosen
     point's true angle is in the band in >= 8, and the 3-fill validation (itself noisy) passes in >= 6."""
     truly, validated = 0, 0
     for k in range(10):
         sim = ReseededFake(0.4, k)
-        rec = adaptive.calibrate(tmp_path / str(k), "quick", run_study_fn=sim, log=None)
+        rec = adaptive.calibrate(tmp_path / str(k), "quick", noise_sd=0.4, run_study_fn=sim, log=None)
         truly += abs(sim.angle(rec["chosen"]) - 25.25) <= 0.49
         validated += rec["validated"]
     assert truly >= 8 and validated >= 6, (truly, validated)
 
 
 def test_adaptive_is_deterministic_given_results(tmp_path):
-    a = adaptive.calibrate(tmp_path / "a", "quick", run_study_fn=FakeLiftSimulator(), log=None)
-    b = adaptive.calibrate(tmp_path / "b", "quick", run_study_fn=FakeLiftSimulator(), log=None)
+    a = adaptive.calibrate(tmp_path / "a", "quick", noise_sd=0.4, run_study_fn=FakeLiftSimulator(), log=None)
+    b = adaptive.calibrate(tmp_path / "b", "quick", noise_sd=0.4, run_study_fn=FakeLiftSimulator(), log=None)
     assert a["chosen"] == b["chosen"] and a["validation_angles"] == b["validation_angles"]
 
 
