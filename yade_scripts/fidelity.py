@@ -12,16 +12,19 @@ TIERS = ('smoke', 'quick', 'paper')
 _VALUES = {
     # what each tier of the cone lift changes: seed count (fill height), clump template, stiffness
     # softening, lift speed. Justified by the fidelity benchmark (BENCHMARKS.md).
-    # pair_fix_period 10: the per-contact PyRunner (contact_laws.py) every 10 steps instead of every step;
-    # it is 1/3 of a step's cost on a pile (smoke lift 54 -> 35 s), and a contact's first <10 steps keep
-    # YADE's own (correct) Hertz-Mindlin stiffness, only without the rolling cap (docs/CONTACT_LAWS.md).
+    # pair_fix_period: the per-contact PyRunner (contact_laws.py) every 10 (smoke) or 30 (quick, paper) steps
+    # instead of every step. A contact's first steps keep YADE's own Hertz-Mindlin values, which the
+    # material set-up makes exact except the rolling cap (docs/CONTACT_LAWS.md). Every step it was 1/3 of a
+    # smoke lift's cost (54 -> 35 s at 10); 10 -> 30 takes the PyRunner from 8.7 to 3.7 % of a smoke lift's
+    # wall time and moved the smoke angle by +0.74 deg over 4 fills each, 0.7 standard errors (BENCHMARKS.md,
+    # "Per-contact PyRunner period"). Smoke keeps 10: the smoke studies and their results stay comparable.
     'cylinder_lift': {
         'smoke': {'n_seeds': 250, 'template': 'geometry/templates/paper1_fit4.json',
                   'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 10},
         'quick': {'n_seeds': 1000, 'template': 'geometry/templates/paper1_fit4.json',
-                  'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 10},
+                  'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 30},
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
-                  'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 10},
+                  'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 30},
     },
     # the fluted-wheel seed meter of paper 2 (fluted_wheel.py): box load, clump template, stiffness softening
     # of paper 2's linear springs (kn x modulus_scale, cn x sqrt(modulus_scale): the damping ratio is kept),
