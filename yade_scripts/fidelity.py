@@ -35,8 +35,10 @@ _VALUES = {
         'smoke': {'n_seeds': 200, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.001,
                   'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.25, 'measure_revs': 0.4,
                   'fill_min_time': 0.1, 'fill_max_time': 0.5, 'fill_rest_speed': 0.1, 'pair_fix_period': 10},
+        # quick: 2 revolutions measured (40 groove passages): over 1 the count noise of 4-6 seeds per groove
+        # left each rate +-9 % uncertain and the 7-speed line at R = 0.96 (BENCHMARKS.md)
         'quick': {'n_seeds': 300, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.003,
-                  'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.3, 'measure_revs': 1.0,
+                  'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.3, 'measure_revs': 2.0,
                   'fill_max_time': 0.4, 'pair_fix_period': 10},
         'paper': {'n_seeds': 1000, 'template': 'geometry/templates/paper2_paper.json', 'modulus_scale': 1.0,
                   'dt_factor': 2.0, 'startup_revs': 0.5, 'measure_revs': 3.0, 'pair_fix_period': 1},
