@@ -330,6 +330,10 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
                        ["Predicted at best (deg)", "sd (deg)", "P(mean in band)", "GP signal sd (deg)"], hrows,
                        "Surrogate after each batch")
     G, gm, gs, gp = target_region(model, target, tol)
+    Gall, gall_m, gall_s, _ = target_region(model, target, tol, p_min=-1.0)       # the whole grid
+    i_lo, i_hi = int(np.argmin(gall_m)), int(np.argmax(gall_m))
+    reach = {"min_deg": float(gall_m[i_lo]), "min_sd_deg": float(gall_s[i_lo]),
+             "max_deg": float(gall_m[i_hi]), "max_sd_deg": float(gall_s[i_hi])}
     reg_rows = [[float(f.to_actual(c)) for f, c in zip(fs, g)] + [m, s, p] for g, m, s, p in zip(G, gm, gs, gp)]
     tables.write_table(out / "region", [f"{f.symbol}: {f.parameter}" for f in fs] +
                        ["Predicted angle (deg)", "sd (deg)", "P(mean in band)"], reg_rows,
@@ -372,7 +376,7 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
            "chosen": chosen, "chosen_predicted_deg": best[1], "chosen_predicted_sd_deg": best[2],
            "chosen_p_in_band": best[3], "validation_angles": vy, "validation_mean_deg": vmean,
            "validation_sd_deg": vsd, "validated": bool(validated), "validation_each_in_band": each_in,
-           "region_ranges": ranges, "region_n_points": int(len(G)), "loo_z": [float(v) for v in z],
+           "region_ranges": ranges, "region_n_points": int(len(G)), "predicted_range_in_box": reach, "loo_z": [float(v) for v in z],
            "wall_time_s": wall, "cpu_time_s_runs": cpu,
            "outside_engine_share_median": float(np.median(shares)) if shares else None,
            "protocol": ref, "files": [str(f) for f in files if f]}
@@ -403,7 +407,11 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
               "have P(mean in band) >= 0.5 (`region.csv`); over them "
               + ", ".join(f"{s} spans {r[0]:.4g}-{r[1]:.4g}" if r else f"{s}: none" for s, r in ranges.items())
               + ". Another observable (a second test) is needed to narrow it; the gap diagnosis "
-              "(`make gap`) names which.",
+              "(`make gap`) names which.", "",
+              f"Over the whole box the surrogate predicts mean angles from {reach['min_deg']:.2f} ± "
+              f"{reach['min_sd_deg']:.2f}° to {reach['max_deg']:.2f} ± {reach['max_sd_deg']:.2f}°."
+              + (" **No point of the box is predicted in the band: the target is out of reach of these factors "
+                 "at this tier** (widen the box or search other factors)." if len(G) == 0 else ""),
               "", "## Surrogate", "",
               f"Linear trend + Gaussian-process deviation (length scale {surrogate.LENGTH_SCALE:g} coded, signal sd "
               f"{model['signal_sd']:.2f}°{' (estimated)' if model['signal_sd_estimated'] else ' (prior)'}); trend per "
