@@ -5,22 +5,32 @@ import tempfile
 from pathlib import Path
 
 
-def atomic_write_bytes(path, data: bytes):
+def _write_then_rename(path, write, suffix):
+    """Create a temporary file next to ``path``, let ``write(tmp_path)`` fill it, make it world-readable
+    (mkstemp files are private; results are for everyone) and rename it into place; on any failure the
+    temporary file is removed and ``path`` is left as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)          # mkstemp files are private; results are for everyone
+        write(tmp)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def atomic_write_bytes(path, data: bytes):
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    return _write_then_rename(path, write, ".tmp")
 
 
 def atomic_write_text(path, text: str):
@@ -32,17 +42,5 @@ def atomic_write_json(path, obj):
 
 
 def atomic_savefig(fig, path, **kw):
-    """Save a matplotlib figure atomically (PNG by the path's suffix)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, **kw)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Save a matplotlib figure atomically (the format from the path's suffix, kept on the temporary file)."""
+    return _write_then_rename(path, lambda tmp: fig.savefig(tmp, **kw), Path(path).suffix)
