@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: adaptive gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: adaptive fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -18,6 +18,7 @@ help:
 	@echo "make bench [TIERS=smoke,quick REPEATS=3] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
 	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
+	@echo "make fidelity-cost [SWEEPS=spheres,seeds BASE=quick NO_RUN=1] - angle and cost per setting, scaling exponents (results/fidelity-cost/)"
 	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
 	@echo "                 - paper 2's fluted-wheel metering studies (results/metering-<study>/<tier>/)"
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
@@ -65,6 +66,12 @@ pb steepest bbd optimize validate calibration: setup
 adaptive: setup
 	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
+
+# Fidelity against cost and the lift's scaling (issue 8, seeddem/fidelity_cost.py): one setting of the base
+# tier varied at a time, 3 fills per level; SWEEPS=spheres,modulus,dt,lift_speed,seeds BASE=quick NO_RUN=1
+fidelity-cost: setup
+	$(PY) -m seeddem.fidelity_cost --jobs $(JOBS) --base $(or $(BASE),quick) $(if $(SWEEPS),--sweeps $(SWEEPS)) \
+	  $(if $(FILLS_FC),--fills $(FILLS_FC)) $(if $(OUT),--out $(OUT)) $(if $(NO_RUN),--no-run)
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)

@@ -1,4 +1,5 @@
-"""Adaptive calibration driven by real YADE: the cylinder-lift scene at smoke with a small pile (120 seeds),
+"""Adaptive calibration driven by real YADE: the cylinder-lift scene at smoke (250 seeds; smaller piles too often
+leave no flank to measure),
 budget 7 = the 4 starting runs + 3 validation fills. Checks that the loop runs end to end on real results,
 that every output is written, and that a re-run reuses every run (resumable through the run catalogue).
 Whether it validates is not asserted: the smoke pile's angle saturates below 25 deg (BENCHMARKS.md)."""
@@ -12,7 +13,7 @@ from seeddem import adaptive
 
 @requires_yade
 def test_adaptive_calibration_on_real_lift_runs(tmp_path):
-    kw = dict(budget=7, jobs=2, overrides={"n_seeds": 120}, log=None)
+    kw = dict(budget=7, jobs=2, log=None)
     rec = adaptive.calibrate(tmp_path, "smoke", **kw)
     assert rec["n_simulations"] == 7 and rec["n_search"] == 4 and rec["n_validation"] == 3
     assert not rec["failed"], rec["failed"]
