@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from seeddem.gap import diagnose as D
-from seeddem.gap import designs, report, synth
+from seeddem.gap import designs, report, simulate, synth
 from seeddem.gap.data import parse
 from seeddem.gap.simulate import model_table
 
@@ -190,3 +190,122 @@ def test_holdout_split_predicts_the_lift_from_single_seed_tests():
     assert H['mode'] == 'split'
     assert all(math.isnan(z) for r, z in zip(res['rows'], H['z_before']) if r.experiment != 'lift')
     assert H['gap_before'] > 2        # single-seed tests say nothing of rolling resistance
+
+
+# ------------------------------------------------------------------------------------------------
+# the lift's noise (no common random numbers), failed probes, "no candidate improves the fit"
+# ------------------------------------------------------------------------------------------------
+class CachedFakeSimulator(FakeSimulator):
+    """FakeSimulator with a run cache of CACHED extra model-side lift fills per setting (seeds 1..CACHED),
+    like Simulator.replicates / replicate_groups; lifts with template `fail` fail, like a pile that never
+    comes to rest."""
+    CACHED = 6
+
+    def __init__(self, noise=1.0, fail=()):
+        super().__init__(noise)
+        self.fail = fail
+        self.settings = {}
+
+    def run(self, requests):
+        out = super().run(requests)
+        for k, (exp, P) in enumerate(requests):
+            if exp == 'lift' and Path(P.get('template', 'fit4')).stem in self.fail:
+                out[k] = None
+            if exp == 'lift' and out[k] is not None:
+                self.settings.setdefault(simulate.setting_key(exp, P), dict(P))
+        return out
+
+    def replicates(self, exp, P):
+        if exp != 'lift' or Path(P.get('template', 'fit4')).stem in self.fail:
+            return {}
+        seeds = range(1, self.CACHED + 1)
+        return dict(zip(seeds, FakeSimulator.run(self, [(exp, dict(P, seed=s)) for s in seeds])))
+
+    def replicate_groups(self, exp):
+        return [(P, self.replicates(exp, P)) for (x, _), P in self.settings.items() if x == exp]
+
+
+def test_shrunk_correlation_is_independence_on_few_fills():
+    R = np.array([[1.0, -1.0], [-1.0, 1.0]])          # two fills: a correlation of exactly -1
+    assert np.allclose(D.shrink_correlation(R, 1), np.eye(2))
+    assert np.allclose(D.shrink_correlation(R, 3), np.eye(2))        # nu <= m + 1: still none
+    assert D.shrink_correlation(R, 30)[0, 1] == pytest.approx(-27 / 30)
+
+
+def test_pooled_covariance_removes_each_groups_mean():
+    a = np.array([[1.0, 2.0], [3.0, 4.0]])
+    cov, nu = D.pooled_covariance([a, a + 100.0, a[:1]], 2)
+    assert nu == 2
+    assert cov == pytest.approx(np.array([[2.0, 2.0], [2.0, 2.0]]))
+
+
+def test_diagonal_covariance_is_the_old_sigma():
+    C = D.covariance([0.3, 0.2], [0.4, 0.1], [2, 2], [1, 1])
+    assert np.sqrt(np.diag(C)) == pytest.approx(D.total_sigma([0.3, 0.2], [0.4, 0.1], [2, 2], [1, 1]))
+    assert C[0, 1] == 0
+
+
+def test_correlated_noise_mode_is_not_evidence():
+    # a residual along the model's correlated noise mode: large in sigma units, small once whitened
+    se, sd = np.full(3, 0.1), np.ones(3)
+    corr = np.array([[1, 0.9, -0.9], [0.9, 1, -0.9], [-0.9, -0.9, 1]])
+    J = np.array([[1.0], [0.0], [0.0]])
+    eff = {'a': dict(levels=[1.0], delta=np.array([[0.0], [1.0], [-1.0]]), lo=0.0, hi=2.0, discrete=False)}
+    y = np.array([1.0, 1.0, -1.0]) * 1.5
+    kw = dict(y=y, se=se, f0=np.zeros(3), sim_sd=sd, R0=np.ones(3), J=J, scale=[1.0], names=['p'], effects=eff)
+    diag, white = D.diagnose(**kw), D.diagnose(**kw, corr=corr)
+    assert white['base']['chi2'] < 0.5 * diag['base']['chi2']
+    assert white['base']['z_rows'] == pytest.approx(
+        (y - J[:, 0] * white['base']['theta_shift'][0]) / white['sigma'])
+
+
+def test_jacobian_noise_widens_sigma_with_the_shift():
+    kw = dict(y=np.array([3.0, 3.0, 0.0]), se=np.full(3, 0.1), f0=np.zeros(3), sim_sd=np.full(3, 0.1),
+              R0=np.ones(3), J=np.array([[1.0], [1.0], [0.0]]), scale=[1.0], names=['p'], effects={})
+    a = D.diagnose(**kw)
+    b = D.diagnose(**kw, J_sd=np.array([[0.5], [0.0], [0.0]]))
+    assert b['sigma'][0] > a['sigma'][0] + 1.0 and b['sigma'][1] == pytest.approx(a['sigma'][1])
+
+
+def test_no_candidate_improves_the_fit():
+    y = np.array([5.0, -5.0, 5.0, -5.0])
+    eff = {'a': dict(levels=[1.0], delta=np.zeros((4, 1)), lo=0.0, hi=1.0, discrete=False)}
+    res = D.diagnose(y, np.ones(4), np.zeros(4), np.zeros(4), np.ones(4), np.ones((4, 1)), [1.0], ['p'], eff)
+    assert res['gap'] and not res['improves']
+    assert res['verdict'] == 'none of the candidates explains it (no candidate improves the fit)'
+
+
+def test_lift_differences_use_every_cached_centre_fill_and_pooled_noise():
+    sim = CachedFakeSimulator()
+    rows = designs.skeleton_rows('synthetic')
+    T = model_table(rows, 'tied', sim)
+    lift = np.array([r.experiment == 'lift' for r in rows])
+    assert np.all(T['R0'][lift] == sim.CACHED) and np.all(T['R0'][~lift] == 1)
+    assert np.all(T['Rp'][lift] == sim.CACHED) and np.all(T['Rp'][~lift] == 1)
+    # every replicate group of the cache is pooled: (settings) x (CACHED - 1) dof
+    assert np.all(T['noise_dof'][lift] == len(sim.settings) * (sim.CACHED - 1))
+    assert np.all(T['J_sd'][lift, 0] > 0) and np.all(T['J_sd'][~lift] == 0)
+    # the signature is the probe's mean minus the mean of ALL centre fills
+    P = simulate.scene_params('lift', rows[lift.argmax()].conditions, {}, T['thetas'], 'tied',
+                              effect=('size_dispersion', 0.2))
+    probe = np.mean([1e3 * r['pile_height_m'] for r in sim.replicates('lift', P).values()])
+    i = [k for k, r in enumerate(rows) if r.observable == 'pile_height_mm'][0]
+    lv = T['effects']['size_dispersion']['levels'].index(0.2)
+    assert T['effects']['size_dispersion']['delta'][i, lv] == pytest.approx(probe - T['f0'][i])
+    # a correlation matrix between the lift observables of the point, shrunk (this double: independent noise)
+    ix = np.flatnonzero(lift)
+    assert np.all(np.abs(T['noise_corr'][np.ix_(ix, ix)]) <= 1 + 1e-12)
+
+
+def test_failed_probe_is_unknown_not_zero():
+    sim = CachedFakeSimulator(fail=('paper1_fit2',))           # the shape level-1 lift probe never rests
+    doc = synth.synthesize(truth('mc', {'moisture_cohesion': 0.12}), sim)
+    name, rows = parse(doc)
+    res = report.analyse(rows, 'tied', sim)
+    lift = np.array([r.experiment == 'lift' for r in res['rows']])
+    d = res['table']['effects']['shape']['delta'][res['keep']]
+    assert np.all(np.isnan(d[lift])) and not np.any(np.isnan(d[~lift]))
+    E = res['effects']['shape']
+    assert list(E['known']) == list(~lift) and E['dof_after'] == (~lift).sum() - res['ident']['pinned'] - 1
+    assert np.all(E['d'][lift] == 0)
+    assert res['ranking'][0] == 'moisture_cohesion', res['ranking']

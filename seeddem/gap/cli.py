@@ -20,6 +20,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..io import atomic_write_json, atomic_write_text
 from . import data as gdata
+from . import diagnose as D
 from . import report, synth
 from .effects import EFFECTS, MODELS
 from .simulate import DEFAULT_CACHE, Simulator
@@ -79,17 +80,19 @@ def cmd_validate(a):
         res, rp = report.run(rows, name, T.get('model', 'tied'), sim, out / 'cases' / name, None, str(dpath))
         lab = truth_label(T)
         E = res['effects']
-        top = res['ranking'][0] if res['ranking'] else None
+        order = res['ranking'][0] if res['ranking'] else None
+        top = order if res['improves'] else None     # every delta chi2 < IMPROVES: the order is noise, no top
         cases.append(dict(case=name, truth=lab, truth_level=(list(T.get('effects', {}).values()) or [None])[0],
-                          verdict=res['verdict'], gap=res['gap'], top_ranked=top,
-                          top_level=E[top]['level'] if top else None, attributed=res['attributed'],
+                          verdict=res['verdict'], gap=res['gap'], top_ranked=top, first_in_order=order,
+                          top_level=E[order]['level'] if order else None, attributed=res['attributed'],
                           confident=res['confident'], chi2=res['base']['chi2'], dof=res['base']['dof'],
-                          p=res['base']['p'], dchi2_top=E[top]['dchi2'] if top else None,
+                          p=res['base']['p'], dchi2_top=E[order]['dchi2'] if order else None,
                           gap_before=res['heldout']['gap_before'], gap_after=res['heldout']['gap_after'],
                           shrink=res['heldout']['shrink'], wall_s=time.time() - tc,
                           rank_of_truth=(res['ranking'].index(lab) + 1) if lab in res['ranking'] else None,
                           report=str(rp.relative_to(out))))
-        print('%-36s truth %-20s -> %s (top %s)' % (name, lab, res['verdict'], top), flush=True)
+        print('%-36s truth %-20s -> %s (top %s)' % (name, lab, res['verdict'],
+                                                   top or 'none: no candidate improves the fit'), flush=True)
     wall = time.time() - t0
     write_validation(out, cases, sim, wall)
     return 0
@@ -107,6 +110,7 @@ def _ok(c):
 def write_validation(out, cases, sim, wall):
     inlib = [c for c in cases if c['truth'] in EFFECTS]
     first = [c for c in inlib if c['top_ranked'] == c['truth']]
+    first_order = [c for c in inlib if c['first_in_order'] == c['truth']]
     conf_ok = [c for c in inlib if c['confident'] and c['verdict'] == 'explained by %s' % c['truth']]
     shr = sorted(c['shrink'] for c in inlib if c['shrink'] is not None and math.isfinite(c['shrink']))
     med = shr[len(shr) // 2] if len(shr) % 2 else (0.5 * (shr[len(shr) // 2 - 1] + shr[len(shr) // 2]) if shr else float('nan'))
@@ -147,7 +151,10 @@ def write_validation(out, cases, sim, wall):
          'Fixed thresholds (seeddem/gap/diagnose.py); nothing tuned per case.', '',
          '## Acceptance figures', '',
          '- withheld effect ranked first: **%d / %d** in-library cases (%.0f %%; target >= 80 %%)' % (
-             len(first), len(inlib), 100.0 * len(first) / max(1, len(inlib))),
+             len(first), len(inlib), 100.0 * len(first) / max(1, len(inlib))) +
+         ('; %d / %d first in the order alone, counting cases where no candidate improves the fit '
+          '(every delta chi2 < %g)' % (len(first_order), len(inlib), D.IMPROVES) if len(first_order) != len(first)
+          else ''),
          '- attributed with confidence to the right effect: %d / %d' % (len(conf_ok), len(inlib)),
          '- null case(s): %s' % '; '.join('%s -> %s (chi2 %.1f / %d dof, p %.3g)' % (
              c['case'], c['verdict'], c['chi2'], c['dof'], c['p']) for c in nulls),
@@ -163,7 +170,8 @@ def write_validation(out, cases, sim, wall):
          '|---|---|---|---|---|---|---|---|---|']
     for c in cases:
         L.append('| [%s](%s) | %s (%s) | %s | %s (%s) | %s | %.1f / %d (%.2g) | %.2f -> %.2f | %s | %s |' % (
-            c['case'], c['report'], c['truth'], c['truth_level'], c['verdict'], c['top_ranked'],
+            c['case'], c['report'], c['truth'], c['truth_level'], c['verdict'],
+            c['top_ranked'] or 'none improves the fit, first: %s' % c['first_in_order'],
             '%.3g' % c['top_level'] if c['top_level'] is not None else '—', c['rank_of_truth'] or '—',
             c['chi2'], c['dof'], c['p'], c['gap_before'], c['gap_after'],
             '%.0f %%' % (100 * c['shrink']) if c['shrink'] is not None and math.isfinite(c['shrink']) else '—',
@@ -177,7 +185,8 @@ def write_validation(out, cases, sim, wall):
     for t in R:
         L.append('| %s | ' % t + ' | '.join(str(R[t][k]) for k in EFFECTS) + ' |')
     atomic_write_text(out / 'summary.md', '\n'.join(L) + '\n')
-    atomic_write_json(out / 'summary.json', report._clean({'cases': cases, 'ranked_first': len(first), 'in_library': len(inlib),
+    atomic_write_json(out / 'summary.json', report._clean({'cases': cases, 'ranked_first': len(first),
+                                            'first_in_order': len(first_order), 'in_library': len(inlib),
                                             'median_shrink': med, 'simulations': len(sim.asked),
                                             'simulation_cost_s': cost, 'wall_s': wall,
                                             'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s}))

@@ -5,10 +5,13 @@ Notation (n observables, p baseline parameters):
   f0        model at theta0 (every effect off), mean of R0 replicate runs; sim_sd their scatter
   J         (n, p) finite-difference sensitivities d f / d theta
   scale     (p,) the unit of each parameter for identifiability (e.g. 0.1 for a friction coefficient)
-  sim_sd    noise of ONE model run's value (within-run orientation scatter / sqrt(n), or replicate scatter)
-  sigma     total uncertainty per observable: sqrt(se^2 + sim_sd^2 (1/R0 + 1/Rp)) (measurement + the noise of
-            the model's centre and of the probe runs)
-  Js        J * scale / sigma[:, None]: the standardised Jacobian
+  sim_sd    noise of ONE model run's value (within-run orientation scatter / sqrt(n), or the fill-to-fill scatter)
+  C         total covariance: diag(se^2) + corr * s s^T, s = sim_sd sqrt(1/R0 + 1/Rp) (measurement + the noise
+            of the model's centre and of the probe runs; corr: the run noise's correlation between the
+            observables of one run, the lift's), + the finite-difference noise of J at the fitted shift
+  sigma     sqrt(diag C): the total uncertainty per observable (what the report's z divide by)
+  W         the whitener, C = L L^T, W = L^-1 (diag(1/sigma) when nothing is correlated)
+  Js        W J scale: the standardised Jacobian; every fit and chi2 is taken in this whitened space
 
 Surrogate: f(theta, s) = f0 + J (theta - theta0) + g(s), g piecewise linear in the effect level s through
 g(0) = 0 and the simulated probe levels (linear extrapolation beyond the last one, up to the range).
@@ -28,10 +31,13 @@ ISOLABLE_COS = 0.95     # cos of two compensated signatures above this: too alik
                         # effect level is >= 0, so opposite signatures are told apart by their sign)
 CLEAR_MARGIN = 4.0      # best effect's delta-chi2 must beat the runner-up by this to be "clear"
 DETECTABLE = 1.0        # |compensated signature| (in sigma) at the top probe below this: invisible
+IMPROVES = 1.0          # delta-chi2 below this for every candidate: none improves the fit (a free level fitted
+                        # to pure noise lowers chi2 by 1 on average), so the ranking is noise and says nothing
 GRID = 121              # levels searched per effect (continuous effects)
+NOISE_PASSES = 3        # sigma <-> baseline shift fixed-point passes (J's noise grows with the shift)
 
 THRESHOLDS = dict(ALPHA_GAP=ALPHA_GAP, ALPHA_EFFECT=ALPHA_EFFECT, ALPHA_FIT=ALPHA_FIT, PIN_SV=PIN_SV,
-                  ISOLABLE_COS=ISOLABLE_COS, CLEAR_MARGIN=CLEAR_MARGIN, DETECTABLE=DETECTABLE)
+                  ISOLABLE_COS=ISOLABLE_COS, CLEAR_MARGIN=CLEAR_MARGIN, DETECTABLE=DETECTABLE, IMPROVES=IMPROVES)
 
 
 def total_sigma(se, sim_sd, R0, Rp=None):
@@ -41,6 +47,53 @@ def total_sigma(se, sim_sd, R0, Rp=None):
     R0 = np.maximum(np.asarray(R0, float), 1.0)
     inv = 1.0 / R0 if Rp is None else 1.0 / R0 + 1.0 / np.maximum(np.asarray(Rp, float), 1.0)
     return np.sqrt(np.asarray(se, float) ** 2 + np.asarray(sim_sd, float) ** 2 * inv)
+
+
+def pooled_covariance(groups, m):
+    """Within-group covariance of replicate groups [(R_g, m) arrays of m observables], pooled over
+    nu = sum(R_g - 1) degrees of freedom (the group means absorb the settings). Returns (cov, nu)."""
+    S, nu = np.zeros((m, m)), 0
+    for X in groups:
+        X = np.asarray(X, float)
+        if len(X) < 2:
+            continue
+        dX = X - X.mean(axis=0)
+        S += dX.T @ dX
+        nu += len(X) - 1
+    return (S / nu if nu else S), nu
+
+
+def shrink_correlation(R, nu):
+    """A sample correlation on nu dof, shrunk towards independence with weight w = (nu - m - 1) / nu
+    (m observables): w = 0 until the inverse of the estimate has a finite mean (nu > m + 1; two fills give
+    correlations of exactly +-1, whose whitening would be noise), about 0.7 at 13 dof, -> 1."""
+    R = np.asarray(R, float)
+    m = R.shape[0]
+    w = max(0.0, (nu - m - 1) / nu) if nu > 0 else 0.0
+    return w * R + (1 - w) * np.eye(m)
+
+
+def covariance(se, sim_sd, R0, Rp=None, corr=None):
+    """diag(se^2) + corr * s s^T with s = sim_sd sqrt(1/R0 + 1/Rp): total_sigma's terms, the model noise
+    correlated between rows of one run (corr None: independent; diag equals total_sigma^2)."""
+    se = np.asarray(se, float)
+    s = total_sigma(np.zeros_like(se), sim_sd, R0, Rp)
+    corr = np.eye(len(se)) if corr is None else np.asarray(corr, float)
+    return np.diag(se ** 2) + corr * np.outer(s, s)
+
+
+def jacobian_noise(J_sd, shift, corr=None):
+    """Covariance the finite-difference noise of J adds to the prediction f0 + J shift: sum over the
+    parameters of shift_j^2 J_sd[:, j] J_sd[:, j]^T, correlated between rows like the run noise."""
+    J_sd = np.asarray(J_sd, float)
+    a = J_sd * np.asarray(shift, float)[None, :]
+    corr = np.eye(J_sd.shape[0]) if corr is None else np.asarray(corr, float)
+    return corr * (a @ a.T)
+
+
+def whitener(C):
+    """W = L^-1 with C = L L^T: W r has identity covariance when r has covariance C."""
+    return np.linalg.inv(np.linalg.cholesky(np.asarray(C, float)))
 
 
 def standardise(J, sigma, scale):
@@ -165,41 +218,66 @@ def rms(z):
     return float(np.sqrt(np.mean(z * z))) if z.size else float('nan')
 
 
-def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=None):
+def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=None, corr=None, J_sd=None):
     """The whole diagnosis on arrays.
 
-    effects: {name: dict(levels, delta (n, L), lo, hi, discrete)} (delta = raw signature at each level).
+    effects: {name: dict(levels, delta (n, L), lo, hi, discrete)} (delta = raw signature at each level; a
+    row of NaN: unknown there, e.g. its probe failed -- the candidate is scored on the other rows).
     holdout: None (leave-one-observable-out for the before/after gap) or a boolean mask of the rows held
     out (calibrated on the others, predicted on these).
+    corr: (n, n) correlation of the model's run noise between rows (None: independent); J_sd: (n, p) the
+    noise of J (None: none), carried into sigma at the baseline's fitted shift.
     Returns a dict with everything the report shows."""
     y, se, f0 = (np.asarray(a, float) for a in (y, se, f0))
-    sigma = total_sigma(se, sim_sd, R0, Rp)
-    Js = standardise(J, sigma, scale)
-    r0 = (y - f0) / sigma
-    ident = identifiability(Js, names)
-    base = baseline_fit(r0, Js, ident)
-    base['theta_shift'] = base['u'] * np.asarray(scale, float)
+    scale = np.asarray(scale, float)
+    n = len(y)
+    e0, Jsc = y - f0, np.asarray(J, float) * scale[None, :]
+    J_sd = np.zeros_like(Jsc) if J_sd is None else np.asarray(J_sd, float)
+    C0 = covariance(se, sim_sd, R0, Rp, corr)
+    shift = np.zeros(Jsc.shape[1])
+    for _ in range(NOISE_PASSES if np.any(J_sd) else 1):
+        # J's noise enters at the shift the baseline fit makes; the same C then serves every candidate
+        C = C0 + jacobian_noise(J_sd, shift, corr)
+        W = whitener(C)
+        Js, r0 = W @ Jsc, W @ e0
+        ident = identifiability(Js, names)
+        base = baseline_fit(r0, Js, ident)
+        shift = base['u'] * scale
+    sigma = np.sqrt(np.diag(C))
+    base['theta_shift'] = shift
+    base['z_rows'] = (e0 - Jsc @ base['u']) / sigma       # per observable (equals z when nothing correlates)
     V, k = ident['V'], ident['pinned']
-    Pperp = projector_out(Js, V, k)
     K = max(1, len(effects))
     out_eff = {}
     for name, E in effects.items():
-        g = effect_curve(E['levels'], E['delta'])
-        gs = (lambda g: (lambda s: g(s) / sigma))(g)
+        delta = np.asarray(E['delta'], float).reshape(n, -1)
+        known = ~np.isnan(delta).any(axis=1)
+        g = effect_curve(E['levels'], np.where(known[:, None], delta, 0.0))   # 0 only where never used
+        if known.all():
+            Wk, r0k, Jsk, zb = W, r0, Js, base['z']
+        else:                   # the candidate's evidence from the rows where its signature is known
+            Wk = whitener(C[np.ix_(known, known)])
+            r0k, Jsk = Wk @ e0[known], Wk @ Jsc[known]
+            zb = fit_pinned(r0k, Jsk, V, k)[1]
+        gs = (lambda g, Wk, known: (lambda s: Wk @ g(s)[known]))(g, Wk, known)
         top = max(E['levels']) if len(E['levels']) else 0.0
-        d = gs(top) if top else np.zeros_like(y)
-        d_perp = Pperp @ d
+        dk = gs(top) if top else np.zeros(int(known.sum()))
+        dk_perp = projector_out(Jsk, V, k) @ dk
+        d, d_perp = np.zeros(n), np.zeros(n)
+        d[known], d_perp[known] = dk, dk_perp
         disc = [0.0] + list(E['levels']) if E.get('discrete') else None
-        fit = fit_with_effect(r0, Js, V, k, gs, E['lo'], E['hi'], disc)
-        dchi2 = base['chi2'] - fit['chi2']
-        dof_after = len(y) - k - 1
+        fit = fit_with_effect(r0k, Jsk, V, k, gs, E['lo'], E['hi'], disc)
+        dchi2 = float(zb @ zb) - fit['chi2']
+        dof_after = int(known.sum()) - k - 1
+        z = np.full(n, np.nan)
+        z[known] = fit['z']
         out_eff[name] = dict(
-            level=fit['s'], theta_shift=fit['u'] * np.asarray(scale, float), z=fit['z'], chi2=fit['chi2'],
+            level=fit['s'], theta_shift=fit['u'] * scale, z=z, chi2=fit['chi2'],
             dchi2=float(dchi2), p_effect=chi2_p(max(dchi2, 0.0), 1), p_after=chi2_p(fit['chi2'], dof_after),
-            dof_after=dof_after, score=score_test(base['z'], d_perp), d=d, d_perp=d_perp,
+            dof_after=dof_after, score=score_test(zb, dk_perp), d=d, d_perp=d_perp,
             detectable=float(np.linalg.norm(d_perp)), absorbed=float(1 - np.linalg.norm(d_perp) /
                                                                        max(np.linalg.norm(d), 1e-300)),
-            profile=fit['profile'], top_level=top, g=g)
+            profile=fit['profile'], top_level=top, g=g, known=known)
     ranking = sorted(out_eff, key=lambda e: -out_eff[e]['dchi2'])
     names_e = list(out_eff)
     iso = {}
@@ -210,6 +288,7 @@ def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=N
     alpha_e = ALPHA_EFFECT / K
     gap = base['p'] < ALPHA_GAP if base['dof'] > 0 else bool(base['chi2'] > stats.chi2.ppf(1 - ALPHA_GAP, 1))
     verdict, best, runner = None, (ranking[0] if ranking else None), (ranking[1] if len(ranking) > 1 else None)
+    improves = bool(ranking) and out_eff[ranking[0]]['dchi2'] >= IMPROVES
     alike = []
     if best is not None:
         for o in names_e:
@@ -221,6 +300,8 @@ def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=N
         verdict = 'no significant gap'
     elif best is None:
         verdict = 'none of the candidates explains it'
+    elif not improves:
+        verdict = 'none of the candidates explains it (no candidate improves the fit)'
     else:
         B = out_eff[best]
         if B['p_effect'] < alpha_e and B['p_after'] >= ALPHA_FIT:
@@ -235,42 +316,52 @@ def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=N
             verdict = 'none of the candidates explains it (best: %s, explains part)' % best
         else:
             verdict = 'none of the candidates explains it'
-    res = dict(sigma=sigma, Js=Js, r0=r0, ident=ident, base=base, effects=out_eff, ranking=ranking,
-               isolability=iso, gap=bool(gap), verdict=verdict, best=best, alpha_effect=alpha_e,
-               attributed=verdict.startswith('explained by'),
+    res = dict(sigma=sigma, C=C, Js=Js, Js_rows=Jsc / sigma[:, None], r0=r0, ident=ident, base=base,
+               effects=out_eff, ranking=ranking, isolability=iso, gap=bool(gap), verdict=verdict, best=best,
+               improves=improves, alpha_effect=alpha_e, attributed=verdict.startswith('explained by'),
                confident=verdict.startswith('explained by') and 'not told apart' not in verdict)
-    res['heldout'] = heldout(r0, Js, k, out_eff.get(best), sigma, holdout)
+    res['heldout'] = heldout(e0, Jsc, C, out_eff.get(best), holdout)
     return res
 
 
-def heldout(r0, Js, k_pin_full, best, sigma, mask=None):
+def heldout(e0, Jsc, C, best, mask=None):
     """Gap before / after on rows not used for the recalibration.
+    e0 = y - f0 (raw), Jsc = J * scale, C the total covariance (each training set is whitened with its own
+    block of C); a held-out row's z is its raw prediction error / sigma.
     mask None: leave-one-observable-out (each row predicted from a fit to all the others); else the rows
-    with mask True are predicted from a fit to the rest. Returns dict(z_before, z_after, gap_before,
-    gap_after, shrink, rows)."""
-    n = len(r0)
-    sets = [np.array([i]) for i in range(n)] if mask is None else [np.flatnonzero(mask)]
+    with mask True are predicted from a fit to the rest. Rows where the best effect's signature is unknown
+    take no part, before or after (the two gaps are then on the same rows and the same training sets).
+    Returns dict(z_before, z_after, gap_before, gap_after, shrink, mode)."""
+    n = len(e0)
+    sigma = np.sqrt(np.diag(C))
+    known = best['known'] if best is not None else np.ones(n, bool)
+    sets = [np.array([i]) for i in np.flatnonzero(known)] if mask is None else [np.flatnonzero(mask & known)]
     zb, za = np.full(n, np.nan), np.full(n, np.nan)
+
+    def fit_on(rows_t):
+        Wt = whitener(C[np.ix_(rows_t, rows_t)])
+        Jt = Wt @ Jsc[rows_t]
+        idt = identifiability(Jt, ['p%d' % j for j in range(Jsc.shape[1])])
+        return Wt, Jt, Wt @ e0[rows_t], idt
     for held in sets:
         if held.size == 0:
             continue
-        train = np.setdiff1d(np.arange(n), held)
+        train = np.setdiff1d(np.flatnonzero(known), held)
         if train.size == 0:
             continue
-        Jt = Js[train]
-        idt = identifiability(Jt, ['p%d' % j for j in range(Js.shape[1])])
-        u, _ = fit_pinned(r0[train], Jt, idt['V'], idt['pinned'])
-        zb[held] = r0[held] - Js[held] @ u
-        if best is not None:
-            g = best['g']
-            gs = lambda s: g(s)[train] / sigma[train]   # noqa: E731
-            lv = best['profile'][0]
-            disc = list(lv) if len(lv) < 10 else None
-            f = fit_with_effect(r0[train], Jt, idt['V'], idt['pinned'], gs, float(lv[0]), float(lv[-1]), disc)
-            za[held] = r0[held] - g(f['s'])[held] / sigma[held] - Js[held] @ f['u']
-        else:
+        Wt, Jt, rt, idt = fit_on(train)
+        u, _ = fit_pinned(rt, Jt, idt['V'], idt['pinned'])
+        zb[held] = (e0[held] - Jsc[held] @ u) / sigma[held]
+        if best is None:
             za[held] = zb[held]
-    ok = ~np.isnan(zb)
+            continue
+        g = best['g']
+        gs = (lambda Wt, train: (lambda s: Wt @ g(s)[train]))(Wt, train)
+        lv = best['profile'][0]
+        disc = list(lv) if len(lv) < 10 else None
+        f = fit_with_effect(rt, Jt, idt['V'], idt['pinned'], gs, float(lv[0]), float(lv[-1]), disc)
+        za[held] = (e0[held] - g(f['s'])[held] - Jsc[held] @ f['u']) / sigma[held]
+    ok = ~np.isnan(zb) & ~np.isnan(za)
     gb, ga = rms(zb[ok]), rms(za[ok])
     return dict(z_before=zb, z_after=za, gap_before=gb, gap_after=ga,
                 shrink=(1 - ga / gb) if gb > 0 else float('nan'), mode='leave-one-out' if mask is None else 'split')

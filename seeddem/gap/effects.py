@@ -130,6 +130,9 @@ BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 
 #: replicate runs per setting on the model side: (centre, finite-difference, effect probe). Single-seed tests
 #: need one run per setting: their noise is the within-run scatter of 3 tilts / 32 drops.
 REPLICATES = {'single_incline.py': (1, 1, 1), 'single_drop.py': (1, 1, 1), 'cylinder_lift.py': (2, 1, 1)}
+#: scenes where replicate r at two settings are NOT common random numbers: a fill is chaotic, so seed 1 at a
+#: probe is uncorrelated with seed 1 at the centre (the single-seed tests keep their start orientations)
+NO_CRN_SCENES = ('cylinder_lift.py',)
 
 
 def _tied():

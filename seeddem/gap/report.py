@@ -7,7 +7,7 @@ import numpy as np
 
 from ..io import atomic_savefig, atomic_write_json, atomic_write_text
 from . import diagnose as D
-from .effects import EFFECTS, EXPERIMENTS, MODELS
+from .effects import EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES
 from .simulate import model_table
 
 
@@ -29,9 +29,10 @@ def analyse(rows, model, sim, holdout_experiments=None, effects=None):
     scale = np.array([t.scale for t in T['thetas']])
     names = [t.name for t in T['thetas']]
     res = D.diagnose(y, se, T['f0'][keep], T['sim_sd'][keep], T['R0'][keep], T['J'][keep], scale, names,
-                     effs, holdout=mask, Rp=T['Rp'][keep])
+                     effs, holdout=mask, Rp=T['Rp'][keep], corr=T['noise_corr'][np.ix_(keep, keep)],
+                     J_sd=T['J_sd'][keep])
     # calibrated-only-on-train diagnosis too, for a split (the gap statistics on the training rows)
-    res.update(rows=rows_k, table=T, names=names, theta0=T['theta0'], model=model, y=y, se=se,
+    res.update(rows=rows_k, keep=keep, table=T, names=names, theta0=T['theta0'], model=model, y=y, se=se,
                missing=T['missing'], holdout_experiments=holdout_experiments)
     return res
 
@@ -59,7 +60,7 @@ def figures(res, out):
     figs = {}
     # 1. residual map
     fig, ax = plt.subplots(figsize=(8, 0.45 * n + 1.6))
-    z = res['base']['z']
+    z = res['base']['z_rows']
     cols = ['#c0392b' if abs(v) > 2 else '#7f8c8d' for v in z]
     ax.barh(range(n), z, color=cols)
     ax.axvline(0, color='k', lw=0.8)
@@ -112,7 +113,7 @@ def figures(res, out):
 
 def _where(res):
     """Sentences: where the gap lies (the largest standardised residuals, grouped by experiment)."""
-    rows, z, sig = res['rows'], res['base']['z'], res['sigma']
+    rows, z, sig = res['rows'], res['base']['z_rows'], res['sigma']
     pred = res['y'] - z * sig
     lines = []
     by = {}
@@ -171,7 +172,7 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
     per_exp = {}
     for j, t in enumerate(res['table']['thetas']):
         for i, r in enumerate(rows):
-            if abs(res['Js'][i, j]) >= 0.2:
+            if abs(res['Js_rows'][i, j]) >= 0.2:
                 per_exp.setdefault(r.experiment, set()).add(t.name)
     for exp, ps in per_exp.items():
         L.append('- `%s` is sensitive to: %s.' % (exp, ', '.join(sorted(ps))))
@@ -184,10 +185,11 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
     L += ['', '![residual map](residual_map.png)', '',
           '| experiment | point | observable | measured | ± se | model (calibrated) | sigma total | z |',
           '|---|---|---|---|---|---|---|---|']
-    pred = res['y'] - B['z'] * res['sigma']
-    for r, p, s, z in zip(rows, pred, res['sigma'], B['z']):
+    pred = res['y'] - B['z_rows'] * res['sigma']
+    for r, p, s, z in zip(rows, pred, res['sigma'], B['z_rows']):
         L.append('| %s | %s | %s | %.4g | %.2g | %.4g | %.2g | %+.2f |' % (r.experiment, r.point, r.observable,
                                                                           r.mean, r.se, p, s, z))
+    L += _noise_lines(res)
     L += ['', '## 3. Candidate effects', '',
           'Each candidate is added to the baseline and the model recalibrated (its level and the pinned baseline '
           'combinations fitted together): the chi2 reduction is the likelihood-ratio evidence, tested at %.3g '
@@ -204,7 +206,10 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
             E['p_after'], 100 * E['absorbed'], E['detectable']))
     for e, E in res['table']['effects'].items():
         if E.get('missing'):
-            L.append('- `%s`: probe run failed at %s (signature taken as 0 there).' % (e, ', '.join(E['missing'])))
+            L.append('- `%s`: probe run failed at %s (signature unknown there: the candidate is scored on the other '
+                     'observables).' % (e, ', '.join(E['missing'])))
+    if not res['improves']:
+        L.append('- No candidate improves the fit (every delta chi2 < %g): the order above is noise.' % D.IMPROVES)
     L += ['', '![ranking](ranking.png)', '', '### Isolability', '',
           'Cosine between the compensated signatures (what is left after projecting out the baseline '
           'parameters). cos >= %g: too alike to tell apart on these experiments (effect levels are >= 0, so '
@@ -244,6 +249,23 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
     atomic_write_text(out / 'report.md', '\n'.join(L) + '\n')
     atomic_write_json(out / 'diagnosis.json', summary(res))
     return out / 'report.md'
+
+
+def _noise_lines(res):
+    """Where the model noise of the lift comes from (fills: no common random numbers)."""
+    T, keep, rows = res['table'], res['keep'], res['rows']
+    corr, sd = T['noise_corr'][np.ix_(keep, keep)], T['sim_sd'][keep]
+    L = []
+    for pt in sorted({(r.experiment, r.point) for r in rows if EXPERIMENTS[r.experiment]['scene'] in NO_CRN_SCENES}):
+        ix = [i for i, r in enumerate(rows) if (r.experiment, r.point) == pt]
+        i = ix[0]
+        pairs = ['%s-%s %+.2f' % (rows[a].observable, rows[b].observable, corr[a, b]) for a in ix for b in ix if a < b]
+        L += ['', 'Model noise of `%s/%s`: fill-to-fill sd %s pooled over %d replicate group(s) of the cache '
+              '(%d dof); correlation used %s (shrunk to 0 below %d dof); centre %d fill(s); the finite-difference '
+              'noise of J is in sigma.' % (pt[0], pt[1], ', '.join('%.3g' % sd[j] for j in ix),
+                                           T['noise_groups'][keep][i], T['noise_dof'][keep][i],
+                                           ', '.join(pairs) or '—', len(ix) + 2, res['table']['R0'][keep][i])]
+    return L
 
 
 def separating_hint(effs, rows):
@@ -294,7 +316,7 @@ def _summary(res):
         'baseline': {'chi2': res['base']['chi2'], 'dof': res['base']['dof'], 'p': res['base']['p'],
                      'theta': {n: float(v0 + d) for n, v0, d in zip(res['names'], res['theta0'],
                                                                      res['base']['theta_shift'])},
-                     'z': {r.key: float(z) for r, z in zip(rows, res['base']['z'])}},
+                     'z': {r.key: float(z) for r, z in zip(rows, res['base']['z_rows'])}},
         'identifiability': {'singular_values': [float(s) for s in res['ident']['sv']],
                             'combinations': [{'sv': sv, 'weights': c} for sv, c in res['ident']['combos']],
                             'pinned': res['ident']['pinned']},

@@ -10,8 +10,13 @@ condition point of the data:
   * centre: theta0, every effect off, ``REPLICATES[scene][0]`` replicate seeds (the simulation noise);
   * one forward finite difference per baseline parameter that acts on the point (``[1]`` replicates);
   * every effect at its probe levels (``[2]`` replicates), theta0 otherwise.
-Replicate r uses seed 1 + r at every setting (common random numbers: the same orientations / fill
-positions, so differences between settings are not swamped by orientation noise).
+Replicate r uses seed 1 + r at every setting. In the single-seed tests that gives common random numbers (the
+same start orientations), so a difference between settings is taken replicate by replicate. In the lift it
+does not (``NO_CRN_SCENES``: a fill is chaotic, the same seed at another setting is an independent fill):
+there every setting uses all its cached model-side fills (any seed, not only the ones asked), differences are
+taken against the mean of all centre fills, the fill noise (sd and correlation between the observables of a
+point) is pooled over every cached replicate group of the tier, and the finite-difference noise of J is
+returned (``J_sd``) for the total sigma.
 """
 import hashlib
 import json
@@ -21,9 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from ..study import run_study
-from .effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, REPLICATES, SCENE_FIXED, SINGLE_SCENES
+from . import diagnose as D
+from .effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SCENE_FIXED, SINGLE_SCENES
 
 DEFAULT_CACHE = Path('results/gap/_runs')
+TRUTH_SEED_BASE = 100000     # truth runs (gap-synth) use seeds from here up; the model side never reads them
 
 
 def materials_of(rows):
@@ -63,6 +70,13 @@ def _run_name(exp, P):
     return '%s-%s' % (exp, h)
 
 
+def setting_key(exp, P):
+    """A run's setting without its seed: replicates of one setting share it (floats to 12 digits: a value
+    read back from params.json and the same value recomputed compare equal)."""
+    return exp, json.dumps({k: float('%.12g' % v) if isinstance(v, float) else v for k, v in P.items()
+                            if k not in ('seed', 'output')}, sort_keys=True)
+
+
 class Simulator:
     """Runs scene settings through run_study and reads the observables. ``calls`` counts the runs asked,
     ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time."""
@@ -75,6 +89,33 @@ class Simulator:
         self.wall_s = 0.0
         self.failures = {}
         self.cost_s = {}         # run name -> its wall time (cached runs: when it was simulated)
+        self._index = None       # setting key -> (params, {seed: result}) of the cached model-side runs
+
+    def _cached(self):
+        """Every finished model-side run of the cache, by setting (read once; re-read after new runs)."""
+        if self._index is None:
+            self._index = {}
+            for f in sorted((self.cache_dir / 'runs').glob('*/params.json')):
+                try:
+                    P = json.loads(f.read_text())
+                    d = json.loads((f.parent / 'result.json').read_text())
+                except (OSError, ValueError):
+                    continue
+                seed = P.get('seed')
+                if d.get('status') != 'done' or not isinstance(seed, int) or seed >= TRUTH_SEED_BASE:
+                    continue
+                exp = f.parent.name.split('-')[0]
+                P = {k: v for k, v in P.items() if k != 'output'}
+                self._index.setdefault(setting_key(exp, P), (P, {}))[1][seed] = d
+        return self._index
+
+    def replicates(self, exp, P):
+        """{seed: result} of every cached model-side run of P's setting (any seed)."""
+        return dict(self._cached().get(setting_key(exp, P), (None, {}))[1])
+
+    def replicate_groups(self, exp):
+        """[(params, {seed: result})] of every cached setting of exp with >= 2 model-side replicates."""
+        return [g for (x, _), g in self._cached().items() if x == exp and len(g[1]) >= 2]
 
     def run(self, requests):
         """requests: list of (exp, params). Returns a list of result dicts (None for a failed run)."""
@@ -113,6 +154,7 @@ class Simulator:
                 else:
                     self.failures[name] = r.reason
                     results[name] = None
+            self._index = None
         out = []
         for exp, P in requests:
             out.append(results[_run_name(exp, P)])
@@ -135,10 +177,12 @@ def point_groups(rows):
 def model_table(rows, model, sim, effects=None):
     """Simulate the model-side design for these data rows. Returns a dict of numpy arrays, one entry per
     row (same order as rows):
-      f0 (n,), sim_sd (n,) replicate sd at the centre, R0 (n,) centre replicates,
-      J (n, p) finite-difference sensitivities per baseline parameter, Rfd (p,),
-      effects: {name: {'levels': [...], 'delta': (n, L) signature at each level, 'R': replicates}},
-      thetas, theta0, n_runs."""
+      f0 (n,), sim_sd (n,) noise of one run, R0 (n,) centre replicates, Rp (n,) probe replicates,
+      J (n, p) finite-difference sensitivities per baseline parameter, Rfd (p,), J_sd (n, p) the noise of J
+      (0 where common random numbers hold), noise_corr (n, n) correlation of the run noise between rows,
+      noise_dof (n,) degrees of freedom of sim_sd, noise_groups (n,) replicate groups pooled,
+      effects: {name: {'levels': [...], 'delta': (n, L) signature at each level (NaN: unknown, its probe
+      failed), 'R': replicates}}, thetas, theta0, n_runs."""
     thetas = thetas_for(model, rows)
     effects = list(EFFECTS) if effects is None else list(effects)
     groups = point_groups(rows)
@@ -168,20 +212,31 @@ def model_table(rows, model, sim, effects=None):
             for lv in EFFECTS[e].probes_for(scene):
                 plan[(exp, pt)]['eff'][(e, lv)] = add(None, exp, cond, {}, (e, lv), Rp)
     res = sim.run(reqs)
+    # the lift: every cached model-side fill of a setting counts, not only the seeds asked
+    cached = getattr(sim, 'replicates', None)
 
-    def vals(exp, obs, ids):
+    def got(exp, ids):
+        """Results of a slot (failed runs left out), plus, where common random numbers do not hold, every
+        other cached replicate of the same setting."""
+        out = {reqs[i][1]['seed']: res[i] for i in ids if res[i] is not None}
+        if EXPERIMENTS[exp]['scene'] in NO_CRN_SCENES and cached is not None and ids:
+            for sd_, r in sorted(cached(exp, reqs[ids[0]][1]).items()):
+                out.setdefault(sd_, r)
+        return [out[k] for k in sorted(out)]
+
+    def vals(exp, obs, results):
         v = []
-        for i in ids:
-            if res[i] is not None:
-                try:
-                    v.append(read_observable(exp, obs, res[i]))
-                except (KeyError, TypeError, ValueError):
-                    pass
+        for r in results:
+            try:
+                v.append(read_observable(exp, obs, r))
+            except (KeyError, TypeError, ValueError):
+                pass
         return v
 
     n, p = len(rows), len(thetas)
-    f0, sd, R0 = np.zeros(n), np.zeros(n), np.zeros(n)
-    J = np.zeros((n, p))
+    f0, sd, R0, Rp = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    J, J_sd = np.zeros((n, p)), np.zeros((n, p))
+    corr, dof, ngroups = np.eye(n), np.full(n, np.nan), np.zeros(n)
     Rfd = np.ones(p)
     eff = {e: {'levels': sorted({lv for sc in (EXPERIMENTS[x]['scene'] for x in EXPERIMENTS)
                                  for lv in EFFECTS[e].probes_for(sc)}), 'delta': None, 'R': 1}
@@ -189,37 +244,55 @@ def model_table(rows, model, sim, effects=None):
     for e in effects:
         eff[e]['delta'] = np.zeros((n, len(eff[e]['levels'])))
         eff[e]['missing'] = []
+    noise = {(exp, pt): _pooled_fill_noise(sim, exp, reqs[plan[(exp, pt)]['c'][0]][1], obs,
+                                           {setting_key(exp, reqs[ids[0]][1]): got(exp, ids)
+                                            for ids in _slots(plan[(exp, pt)]) if ids})
+             for (exp, pt), (cond, obs) in groups.items() if EXPERIMENTS[exp]['scene'] in NO_CRN_SCENES}
     missing = []
     for i, r in enumerate(rows):
         pl = plan[(r.experiment, r.point)]
-        c = vals(r.experiment, r.observable, pl['c'])
+        scene = EXPERIMENTS[r.experiment]['scene']
+        crn = scene not in NO_CRN_SCENES
+        cres = got(r.experiment, pl['c'])
+        c = vals(r.experiment, r.observable, cres)
         if not c:
             missing.append(r.key)
             f0[i] = np.nan
             continue
         f0[i] = np.mean(c)
         R0[i] = len(c)
+        Rp[i] = REPLICATES[scene][2] if crn else np.inf      # the lift: the fewest fills of its probes
         # noise of ONE run's value: the within-run scatter of its orientations (single-seed tests: many
-        # drops / tilts per run), else the scatter between replicate runs (the lift: fills)
+        # drops / tilts per run), else the scatter between fills pooled over every replicate group (the lift)
         se_fn = EXPERIMENTS[r.experiment]['observables'][r.observable].get('se')
-        within = [se_fn(res[k]) for k in pl['c'] if res[k] is not None] if se_fn else []
+        within = [se_fn(x) for x in cres] if se_fn else []
         within = [w for w in within if w is not None]
         if within:
             sd[i] = float(np.sqrt(np.mean(np.square(within))))
+        elif not crn:
+            N = noise[(r.experiment, r.point)]
+            j = N['obs'].index(r.observable)
+            sd[i], dof[i], ngroups[i] = N['sd'][j], N['dof'], N['groups']
+            for k, r2 in enumerate(rows):
+                if (r2.experiment, r2.point) == (r.experiment, r.point) and r2.observable in N['obs']:
+                    corr[i, k] = N['corr'][j, N['obs'].index(r2.observable)]
         else:
             sd[i] = np.std(c, ddof=1) if len(c) > 1 else 0.0
+            dof[i] = len(c) - 1
+
+        def delta(v):
+            # common random numbers: the replicates with the same seeds; else the mean of every centre fill
+            return np.mean(v) - (np.mean(c[:len(v)]) if crn else f0[i])
         for j, t in enumerate(thetas):
             if t.name in pl['fd']:
-                ids = pl['fd'][t.name]
-                v = vals(r.experiment, r.observable, ids)
-                # common random numbers: difference of the replicates with the same seeds
-                cc = c[:len(v)]
+                v = vals(r.experiment, r.observable, got(r.experiment, pl['fd'][t.name]))
                 if v:
-                    J[i, j] = (np.mean(v) - np.mean(cc)) / t.step
+                    J[i, j] = delta(v) / t.step
                     Rfd[j] = max(1, len(v))
+                    if not crn:      # two independent means: their noise is in J (and so in sigma)
+                        J_sd[i, j] = sd[i] * np.sqrt(1.0 / len(v) + 1.0 / len(c)) / t.step
         for e in effects:
             levels = eff[e]['levels']
-            scene = EXPERIMENTS[r.experiment]['scene']
             if e == 'wall_friction' and scene in SINGLE_SCENES:
                 jw = [j for j, t in enumerate(thetas) if 'mus_seed_wall' in t.sets and t.name in pl['fd']]
                 if jw:         # the signature is the baseline parameter's own sensitivity times the level
@@ -231,30 +304,65 @@ def model_table(rows, model, sim, effects=None):
                     if EFFECTS[e].probes_for(scene):   # this scene probes other levels: interpolate later
                         eff[e]['delta'][i, k] = np.nan
                     continue
-                v = vals(r.experiment, r.observable, ids)
+                v = vals(r.experiment, r.observable, got(r.experiment, ids))
                 if not v:
                     eff[e]['delta'][i, k] = np.nan
                     eff[e]['missing'].append(r.key)
                     continue
-                eff[e]['delta'][i, k] = np.mean(v) - np.mean(c[:len(v)])
+                eff[e]['delta'][i, k] = delta(v)
                 eff[e]['R'] = max(eff[e]['R'], len(v))
-    # levels a scene did not probe: linear in the level through 0 and the scene's own probes
+                if not crn:
+                    Rp[i] = min(Rp[i], len(v))
+    # levels a scene did not probe: linear in the level through 0 and the scene's own probes; a row whose
+    # every probe failed stays NaN (unknown: the diagnosis scores the candidate without it, never as 0)
     for e in effects:
         lv = np.array(eff[e]['levels'], float)
-        D = eff[e]['delta']
+        D_ = eff[e]['delta']
         for i in range(n):
-            bad = np.isnan(D[i])
+            bad = np.isnan(D_[i])
             if bad.any() and (~bad).any():
                 xs = np.concatenate([[0.0], lv[~bad]])
-                ys = np.concatenate([[0.0], D[i, ~bad]])
-                D[i, bad] = np.interp(lv[bad], xs, ys, right=np.nan)
-                still = np.isnan(D[i])
+                ys = np.concatenate([[0.0], D_[i, ~bad]])
+                D_[i, bad] = np.interp(lv[bad], xs, ys, right=np.nan)
+                still = np.isnan(D_[i])
                 if still.any():          # beyond the last probe: the slope of the last segment
                     slope = ys[-1] / xs[-1] if len(xs) == 2 else (ys[-1] - ys[-2]) / (xs[-1] - xs[-2])
-                    D[i, still] = ys[-1] + slope * (lv[still] - xs[-1])
-            elif bad.all():
-                D[i] = 0.0
-    return {'f0': f0, 'sim_sd': sd, 'R0': R0, 'Rp': np.array([float(REPLICATES[EXPERIMENTS[r.experiment]['scene']][2])
-                                                           for r in rows]), 'J': J, 'Rfd': Rfd, 'effects': eff, 'thetas': thetas,
+                    D_[i, still] = ys[-1] + slope * (lv[still] - xs[-1])
+    Rp = np.where(np.isinf(Rp), [REPLICATES[EXPERIMENTS[r.experiment]['scene']][2] for r in rows], Rp)
+    return {'f0': f0, 'sim_sd': sd, 'R0': R0, 'Rp': np.maximum(Rp, 1.0), 'J': J, 'J_sd': J_sd, 'Rfd': Rfd,
+            'noise_corr': corr, 'noise_dof': dof, 'noise_groups': ngroups, 'effects': eff, 'thetas': thetas,
             'theta0': np.array([t.start for t in thetas]), 'missing': missing, 'n_requests': len(reqs),
             'n_unique_runs': len({_run_name(x, P) for x, P in reqs})}
+
+
+def _slots(pl):
+    return [pl['c']] + list(pl['fd'].values()) + list(pl['eff'].values())
+
+
+def _pooled_fill_noise(sim, exp, P0, obs, own):
+    """Fill-to-fill noise of a lift point: the covariance of its observables pooled over every replicate
+    group of the cache at the same tier (SCENE_FIXED settings of P0; any physics, any condition) and over
+    the point's own slots (own: {setting key: results}). Returns dict(obs, sd, corr (shrunk:
+    D.shrink_correlation), dof, groups)."""
+    tier = {k: P0.get(k) for k in SCENE_FIXED[EXPERIMENTS[exp]['scene']]}
+    groups = {}
+    for P, reps in getattr(sim, 'replicate_groups', lambda x: [])(exp):
+        if all(P.get(k) == v for k, v in tier.items()):
+            groups[setting_key(exp, P)] = list(reps.values())
+    for key, results in own.items():          # a simulator without a cache index: the slots asked
+        if len(results) > len(groups.get(key, ())):
+            groups[key] = results
+    mats = []
+    for results in groups.values():
+        X = []
+        for r in results:
+            try:
+                X.append([read_observable(exp, o, r) for o in obs])
+            except (KeyError, TypeError, ValueError):
+                pass
+        if len(X) >= 2:
+            mats.append(np.array(X))
+    cov, nu = D.pooled_covariance(mats, len(obs))
+    sd = np.sqrt(np.diag(cov)) if nu else np.zeros(len(obs))
+    R = cov / np.outer(sd, sd) if nu and np.all(sd > 0) else np.eye(len(obs))
+    return dict(obs=list(obs), sd=sd, corr=D.shrink_correlation(R, nu), dof=nu, groups=len(mats))

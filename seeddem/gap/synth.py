@@ -48,7 +48,7 @@ from ..io import atomic_write_json
 from .data import SCHEMA, _did_you_mean, parse
 from .designs import DESIGNS
 from .effects import EFFECTS, EXPERIMENTS, MODELS
-from .simulate import Simulator, read_observable, scene_params, thetas_for
+from .simulate import TRUTH_SEED_BASE, Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
               'stated_sd', 'description', 'experiments')
@@ -112,7 +112,7 @@ def synthesize(T, sim, log=sys.stderr):
             cond.update(pt['conditions'])
             for r in range(int(reps.get(exp, 1))):
                 P = scene_params(exp, cond, T.get('baseline', {}), thetas, T['model'], effect=effs or None,
-                                 overrides=T.get('overrides'), seed=100000 + 1000 * seed + r)
+                                 overrides=T.get('overrides'), seed=TRUTH_SEED_BASE + 1000 * seed + r)
                 reqs.append((exp, P))
                 where.append((exp, pt['id']))
     res = sim.run(reqs)
