@@ -39,6 +39,7 @@ import numpy as np
 from . import PROJECT_ROOT, RESULTS_DIR
 from . import doe, surrogate, tables
 from . import paperdata as P
+from .calibration import _log, parse_set
 from .errors import InputError
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
@@ -221,11 +222,6 @@ def calibrate(out=None, fidelity="smoke", budget=BUDGET, jobs=1, noise_sd=None, 
     return rec
 
 
-def _log(log, text):
-    if log is not None:
-        print(text, file=log, flush=True)
-
-
 # ---------------------------------------------------------------------------------------------- report
 
 def _protocol_reference(fidelity):
@@ -244,10 +240,7 @@ def _protocol_reference(fidelity):
 
 
 def _region_plot(path, spec, model, R, best, target, tol):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from .io import atomic_savefig
+    from .plots import plt, save_png
     fs = spec.real_factors
     d = len(fs)
     pairs = [(0, 1)] if d == 2 else [(i, j) for i in range(d) for j in range(i + 1, d)] if d > 2 else []
@@ -281,16 +274,11 @@ def _region_plot(path, spec, model, R, best, target, tol):
     fig.colorbar(cf, ax=axes[0].tolist(), label=f"P(mean angle in {target:g} ± {tol:g}°)")
     fig.suptitle("Adaptive calibration: target region (green), predicted angle (black), target (red); "
                  "runs: start ■, search ●, validation ★", fontsize=8)
-    atomic_savefig(fig, path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def _progress_plot(path, R, target, tol):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from .io import atomic_savefig
+    from .plots import plt, save_png
     fig, ax = plt.subplots(figsize=(5.6, 3.6))
     n = len(R.rows)
     ax.axhspan(target - tol, target + tol, color="g", alpha=0.2, label=f"physical {target:g} ± {tol:g}°")
@@ -305,9 +293,7 @@ def _progress_plot(path, R, target, tol):
     ax.set_ylabel("repose angle (deg)")
     ax.set_title("Each run (start ■, search ●, validation ★) and its prediction before it ran (grey)", fontsize=8)
     ax.legend(fontsize=7)
-    atomic_savefig(fig, path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def _report(out, spec, R, model, history, best, val_rows, validated, target, tol, noise_sd, fidelity, budget, wall):
@@ -329,11 +315,12 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
     tables.write_table(out / "history", ["Runs made", "Runs usable"] + [f"best {s}" for s in sym] +
                        ["Predicted at best (deg)", "sd (deg)", "P(mean in band)", "GP signal sd (deg)"], hrows,
                        "Surrogate after each batch")
-    G, gm, gs, gp = target_region(model, target, tol)
-    Gall, gall_m, gall_s, _ = target_region(model, target, tol, p_min=-1.0)       # the whole grid
+    Gall, gall_m, gall_s, gall_p = target_region(model, target, tol, p_min=-1.0)     # the whole grid
     i_lo, i_hi = int(np.argmin(gall_m)), int(np.argmax(gall_m))
     reach = {"min_deg": float(gall_m[i_lo]), "min_sd_deg": float(gall_s[i_lo]),
              "max_deg": float(gall_m[i_hi]), "max_sd_deg": float(gall_s[i_hi])}
+    inside = gall_p >= 0.5
+    G, gm, gs, gp = Gall[inside], gall_m[inside], gall_s[inside], gall_p[inside]
     reg_rows = [[float(f.to_actual(c)) for f, c in zip(fs, g)] + [m, s, p] for g, m, s, p in zip(G, gm, gs, gp)]
     tables.write_table(out / "region", [f"{f.symbol}: {f.parameter}" for f in fs] +
                        ["Predicted angle (deg)", "sd (deg)", "P(mean in band)"], reg_rows,
@@ -353,12 +340,8 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
                                             "Status"], vrows,
                        f"Validation: {len(val_rows)} fresh fills at the chosen point against {target:g} ± {tol:g}°")
     X, y = R.data()
-    z = surrogate.loo_residuals(X, y, noise_sd)
-    loo_pred = []
-    for i in range(len(y)):
-        keep = np.arange(len(y)) != i
-        m = surrogate.gp_fit(X[keep], y[keep], noise_sd) if keep.sum() >= 2 else None
-        loo_pred.append(float(surrogate.gp_predict(m, X[i])[0][0]) if m else np.nan)
+    loo_pred, loo_sd = surrogate.loo_predictions(X, y, noise_sd)
+    z = (y - loo_pred) / np.sqrt(loo_sd ** 2 + noise_sd ** 2)
     names = [r["name"] for r in R.rows if r["y"] is not None]
     files = [_region_plot(out / "adaptive_region.png", spec, model, R, best, target, tol),
              _progress_plot(out / "adaptive_progress.png", R, target, tol),
@@ -427,7 +410,6 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
 
 
 def main(argv=None):
-    from .calibration import parse_set
     ap = argparse.ArgumentParser(prog="python -m seeddem.adaptive", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fidelity", default="smoke", choices=("smoke", "quick", "paper"))
     ap.add_argument("--budget", type=int, default=BUDGET, help="total simulations, validation included")

@@ -38,8 +38,9 @@ import numpy as np
 
 from . import RESULTS_DIR
 from . import paperdata
+from .calibration import _jsonable, parse_set
 from .errors import InputError
-from .io import atomic_savefig, atomic_write_json, atomic_write_text
+from .io import atomic_write_json, atomic_write_text
 from .lift import PAPER1_CALIBRATED
 from .study import run_study
 from . import tables
@@ -135,9 +136,7 @@ def enough_spheres(rows):
 
 
 def _plot(path, sweep, rows, ref):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt, save_png
     _, _, _, label, logx = SWEEPS[sweep]
     have = [r for r in rows if r.get("angle_mean") is not None]
     if not have:
@@ -167,15 +166,11 @@ def _plot(path, sweep, rows, ref):
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="best")
     ax.set_title(f"Fidelity against cost: {sweep}", fontsize=9)
-    atomic_savefig(fig, path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def _scaling_plot(path, fits, tabs):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt, save_png
     have = [s for s in SCALING_SWEEPS if fits.get(s)]
     if not have:
         return None
@@ -192,9 +187,7 @@ def _scaling_plot(path, fits, tabs):
         ax.set_ylabel("CPU per run (s)")
         ax.legend(fontsize=7)
     fig.suptitle("Cost of a settled-pile lift", fontsize=9)
-    atomic_savefig(fig, path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def study(out=None, sweeps=tuple(SWEEPS), base="quick", fills=FILLS, jobs=1, overrides=None, run=True,
@@ -258,18 +251,6 @@ def _done_only(runs, study_dir):
     return out
 
 
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, (np.floating, np.integer)):
-        return _jsonable(o.item())
-    return o
-
-
 def _summary(rec, tabs, refs, fits):
     lines = [f"# Fidelity against cost of the cylinder lift (base tier `{rec['base']}`, {rec['fills']} fills per level)",
              "", f"Physical test: {PHYS_MEAN:g} ± {PHYS_SD:g}°. A level is only averaged when all its fills are done.", ""]
@@ -301,7 +282,6 @@ def _summary(rec, tabs, refs, fits):
 
 
 def main(argv=None):
-    from .calibration import parse_set
     ap = argparse.ArgumentParser(prog="python -m seeddem.fidelity_cost", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sweeps", default=",".join(SWEEPS))
     ap.add_argument("--base", default="quick", choices=("smoke", "quick", "paper"))

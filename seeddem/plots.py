@@ -17,7 +17,8 @@ from .io import atomic_savefig  # noqa: E402
 DPI = 120
 
 
-def _save(fig, path):
+def save_png(fig, path):
+    """Write a figure as PNG atomically (DPI, tight box) and close it; returns the path."""
     try:
         return atomic_savefig(fig, Path(path), dpi=DPI, bbox_inches="tight")
     finally:
@@ -40,7 +41,7 @@ def pareto_plot(path, names, t_values, t_crit, t_bonferroni=None, title="Pareto 
     ax.set_ylabel("|t| of effect (orange +, blue −, grey dummy)")
     ax.set_title(title)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def main_effects_plot(path, names, coded, y, ylabel="response", title="Main effects"):
@@ -58,7 +59,7 @@ def main_effects_plot(path, names, coded, y, ylabel="response", title="Main effe
         ax.tick_params(labelsize=7)
     axes[0][0].set_ylabel(ylabel)
     fig.suptitle(title, fontsize=10)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def steepest_path_plot(path, runs_actual, y, names, target=None, tol=None, ylabel="response"):
@@ -79,7 +80,7 @@ def steepest_path_plot(path, runs_actual, y, names, target=None, tol=None, ylabe
     ax.set_xlabel("step")
     ax.set_ylabel(ylabel)
     ax.set_title("Steepest-ascent path")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _pair_grid(fit, bounds, i, j, n=60, fixed=None):
@@ -117,7 +118,7 @@ def contour_plots(out_dir, fit, bounds, response="response", target=None, tol=No
         ax.set_ylabel(fit.symbols[j])
         ax.set_title(f"{response}: {fit.symbols[i]}-{fit.symbols[j]}"
                      + (f" ({', '.join(others)} at centre)" if others else ""), fontsize=9)
-        paths.append(_save(fig, out_dir / f"{prefix}_{fit.symbols[i]}{fit.symbols[j]}.png"))
+        paths.append(save_png(fig, out_dir / f"{prefix}_{fit.symbols[i]}{fit.symbols[j]}.png"))
     return paths
 
 
@@ -136,7 +137,7 @@ def surface_plots(out_dir, fit, bounds, response="response", target=None, prefix
         ax.set_ylabel(fit.symbols[j])
         ax.set_zlabel(response)
         ax.tick_params(labelsize=7)
-        paths.append(_save(fig, out_dir / f"{prefix}_{fit.symbols[i]}{fit.symbols[j]}.png"))
+        paths.append(save_png(fig, out_dir / f"{prefix}_{fit.symbols[i]}{fit.symbols[j]}.png"))
     return paths
 
 
@@ -153,7 +154,7 @@ def predicted_vs_observed(path, y, y_pred, labels=None, response="response"):
     ax.set_xlabel(f"observed {response}")
     ax.set_ylabel(f"predicted {response}")
     ax.set_title("Predicted vs observed")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def rate_vs_speed_plot(path, series, target=None, target_x=None, xlabel="speed (r/min)",
@@ -174,4 +175,4 @@ def rate_vs_speed_plot(path, series, target=None, target_x=None, xlabel="speed (
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=7)
-    return _save(fig, path)
+    return save_png(fig, path)

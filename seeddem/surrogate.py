@@ -11,7 +11,8 @@ variance (a repose angle is close to linear in friction over a calibration box, 
 waste the first runs learning the slope) and a *known* noise variance (the fill-to-fill scatter of the
 scene, measured) are not what sklearn's GaussianProcessRegressor models; the maths is a few solves.
 
-Pure functions over numpy arrays: ``gp_fit``, ``gp_predict``, ``band_probability``, ``loo_residuals``.
+Pure functions over numpy arrays: ``gp_fit``, ``gp_predict``, ``band_probability``, ``loo_predictions``,
+``loo_residuals``.
 """
 import math
 
@@ -110,17 +111,22 @@ def band_probability(mean, sd, target, tol, noise_sd=0.0):
     return norm.cdf((target + tol - m) / s) - norm.cdf((target - tol - m) / s)
 
 
-def loo_residuals(X, y, noise_sd, length_scale=LENGTH_SCALE, signal_sd=None, linear=True):
-    """Leave-one-out: for each run, (observed - predicted) / sqrt(pred var + noise var) of the model fitted
-    to the others (NaN where too few runs remain). Standardised residuals ~ N(0, 1) if the model is honest."""
+def loo_predictions(X, y, noise_sd, length_scale=LENGTH_SCALE, signal_sd=None, linear=True):
+    """Leave-one-out: each run's posterior mean and sd from the model fitted to the others (NaN where fewer
+    than 2 runs remain)."""
     X = np.atleast_2d(np.asarray(X, float))
     y = np.asarray(y, float)
-    z = np.full(len(y), np.nan)
+    mu, sd = np.full(len(y), np.nan), np.full(len(y), np.nan)
     for i in range(len(y)):
         keep = np.arange(len(y)) != i
         if keep.sum() < 2:
             continue
         m = gp_fit(X[keep], y[keep], noise_sd, length_scale, signal_sd, linear)
-        mu, sd = gp_predict(m, X[i])
-        z[i] = (y[i] - mu[0]) / math.sqrt(sd[0] ** 2 + noise_sd ** 2)
-    return z
+        (mu[i],), (sd[i],) = gp_predict(m, X[i])
+    return mu, sd
+
+
+def loo_residuals(X, y, noise_sd, length_scale=LENGTH_SCALE, signal_sd=None, linear=True):
+    """(observed - leave-one-out prediction) / sqrt(pred var + noise var): ~ N(0, 1) if the model is honest."""
+    mu, sd = loo_predictions(X, y, noise_sd, length_scale, signal_sd, linear)
+    return (np.asarray(y, float) - mu) / np.sqrt(sd ** 2 + noise_sd ** 2)
