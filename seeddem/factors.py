@@ -11,6 +11,7 @@ Layout (TOML, read with stdlib ``tomllib``)::
     label_prefix = "pb"             # optional: run descriptions pb01, pb02, ...
     center_points = 3               # box_behnken only
     n_steps = 4                     # steepest_ascent only (default 4)
+    replicates = 1                  # optional, 1-20: fills per design point with distinct seeds (metering studies)
 
     [response]
     columns = ["repose_angle_deg"]  # response column(s); the first is the primary one
@@ -51,8 +52,9 @@ DESIGNS = ("plackett_burman", "steepest_ascent", "box_behnken", "orthogonal_l4",
 KINDS = ("continuous", "integer", "dummy")
 GOALS = ("max", "min", "target")
 _TOP_KEYS = {"schema", "experiment", "response", "fixed", "factors"}
-_EXP_KEYS = {"name", "design", "source", "scene", "label_prefix", "center_points", "n_steps", "description",
-             "notes"}
+MAX_REPLICATES = 20
+_EXP_KEYS = {"name", "design", "source", "scene", "label_prefix", "center_points", "n_steps", "replicates",
+             "description", "notes"}
 _RESP_KEYS = {"columns", "goal", "target", "tolerance", "units", "notes"}
 _FACTOR_KEYS = {"symbol", "name", "parameter", "unit", "low", "high", "kind", "dummy", "levels", "start",
                 "step", "column", "notes"}
@@ -108,6 +110,7 @@ class FactorSpec:
     tolerance: float | None = None
     center_points: int = 0
     n_steps: int = 4
+    replicates: int = 1             # fills per design point (distinct random seeds); the study averages them
     label_prefix: str = ""
     scene: str | None = None
     source: str = ""
@@ -375,12 +378,16 @@ def parse_factor_spec(data, path=None):
             raise InputError("experiment.center_points", f"must be an integer in [1, inf], got {center_points}")
     elif "center_points" in exp:
         raise InputError("experiment.center_points", f"only used by box_behnken, not {design!r}")
+    replicates = _number("experiment.replicates", exp.get("replicates", 1), integer=True)
+    if not 1 <= replicates <= MAX_REPLICATES:
+        raise InputError("experiment.replicates", f"must be an integer in [1, {MAX_REPLICATES}], got {replicates}")
     prefix = exp.get("label_prefix", _DEFAULT_PREFIX[design])
     if not isinstance(prefix, str) or not prefix or any(c.isspace() or c == "#" for c in prefix):
         raise InputError("experiment.label_prefix", f"must be a non-empty string without blanks, got {prefix!r}")
     return FactorSpec(name=name, design=design, factors=factors, responses=responses, fixed=fixed, goal=goal,
                       target=target, tolerance=tol, center_points=center_points, n_steps=n_steps,
-                      label_prefix=prefix, scene=_string("experiment.scene", exp.get("scene"), required=False),
+                      replicates=replicates, label_prefix=prefix,
+                      scene=_string("experiment.scene", exp.get("scene"), required=False),
                       source=str(exp.get("source", "")), path=None if path is None else str(path))
 
 

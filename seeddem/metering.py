@@ -50,6 +50,7 @@ TARGET = P.P2_TARGET_RATE_G_S
 #: per-run wall-clock limit by tier (s); the CPU is shared, so generous
 TIMEOUT_S = {"smoke": 1200.0, "quick": 3 * 3600.0, "paper": None}
 SEED_BASE = {"l4": 5001, "supplementary": 6001, "speed": 7001, "one": 8001}
+REPLICATE_SEED_STEP = 100          # replicate r of design run i: seed SEED_BASE + 100 (r - 1) + i
 RESULT_COLUMNS = ("metering_rate_g_s", "rate_sd_g_s", "rate_cv", "groove_period_cv", "seeds_per_groove",
                   "groove_fill_fraction", "startup_s", "window_s", "n_in", "n_in_device", "n_counted", "n_lost",
                   "mass_balance_closes", "n_in_box_end", "steps", "steps_per_s", "wall_time_s", "cpu_time_s",
@@ -74,15 +75,25 @@ def design_runs(study, fidelity, overrides=None):
         if k in ("seed", "description", "output", "fidelity"):
             raise InputError(f"set.{k}", "is set per run by the study (use --fidelity for the tier)")
     runs = []
-    for i, (lab, row) in enumerate(zip(d.labels, d.actual)):
-        p = dict(spec.fixed)
-        p.update(overrides or {})
-        for f, v in zip(spec.factors, row):
-            p[f.parameter] = int(round(v)) if f.kind == "integer" else float(v)
-        p["fidelity"] = fidelity
-        p["seed"] = SEED_BASE[study] + i
-        runs.append((lab, p))
+    # replicate 1 keeps the unreplicated names and seeds, so adding replicates reuses the runs already done
+    for rep in range(1, spec.replicates + 1):
+        for i, (lab, row) in enumerate(zip(d.labels, d.actual)):
+            p = dict(spec.fixed)
+            p.update(overrides or {})
+            for f, v in zip(spec.factors, row):
+                p[f.parameter] = int(round(v)) if f.kind == "integer" else float(v)
+            p["fidelity"] = fidelity
+            p["seed"] = SEED_BASE[study] + REPLICATE_SEED_STEP * (rep - 1) + i
+            runs.append((lab if rep == 1 else f"{lab}r{rep}", p))
     return spec, runs
+
+
+def replicate_means(points):
+    """[(x, y)] -> sorted [(x, mean y, n)] over the points sharing an x (the replicate fills of a setting)."""
+    groups = {}
+    for x, y in points:
+        groups.setdefault(round(float(x), 9), []).append(float(y))
+    return [(x, float(np.mean(ys)), len(ys)) for x, ys in sorted(groups.items())]
 
 
 def snapshot_png(result, path):
@@ -347,6 +358,32 @@ def existing_results(out, runs):
     return res
 
 
+def speed_fit_lines(fit, points, means, replicates):
+    """Summary lines of the speed sweep: the line through the per-speed means (the paper's R is over its
+    speeds), the line through every run, and with replicates the lack-of-fit test against their scatter."""
+    xt = float(stats.inverse_linear(fit, TARGET)) if fit.slope != 0 else float("nan")
+    xs = [m[0] for m in means]
+    lo, hi = min(m[2] for m in means), max(m[2] for m in means)
+    done = f"{lo}" if lo == hi else f"{lo}-{hi}"
+    over = f"{fit.n} speeds" if replicates == 1 else \
+        f"the means of {fit.n} speeds ({done} of {replicates} replicate fills done each)"
+    lines = [f"Linear fit over {over}: rate = {fit.slope:.5f}·n {fit.intercept:+.4f} g/s, "
+             f"R = {fit.r:.4f} ({'≥' if fit.r >= 0.98 else '<'} 0.98; paper 2: > {P.P2_FIG10_MIN_R:g}); "
+             f"{TARGET:g} g/s at {xt:.2f} r/min (paper 2: {P.P2_TARGET_SPEED_RPM:g} r/min)"
+             + (" - extrapolated beyond the sweep." if not min(xs) <= xt <= max(xs) else ".")]
+    if len(points) > len(means):
+        every = stats.linear_fit([a for a, _ in points], [b for _, b in points])
+        lines.append(f"Through every run ({every.n} fills): slope {every.slope:.5f} g/s per r/min, R = {every.r:.4f} "
+                     f"(lower: a single fill carries its count noise).")
+        lof = stats.line_lack_of_fit([a for a, _ in points], [b for _, b in points])
+        if lof is not None:
+            lines.append(f"Lack of fit of the line against the replicate scatter: F = {lof['F']:.3g} on "
+                         f"({lof['df_lof']}, {lof['df_pe']}) df, p = {lof['p']:.3g} "
+                         + ("(no evidence of curvature: the line is as good as the fills' own scatter allows)."
+                            if lof['p'] >= 0.05 else "(the rate departs from a line by more than the fill scatter)."))
+    return lines
+
+
 def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overrides=None, timeout=None,
                   allow_missing=False, log=sys.stderr, run=True):
     """One study; returns a dict with the summary path and the figures. ``run=False``: no simulation, the
@@ -401,23 +438,23 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     fit = None
     if study == "speed":
         ok = [(p["wheel_speed_rpm"], results[n].result[RESPONSE]) for n, p in runs if results[n].ok]
-        if len(ok) >= 2:
-            fit = stats.linear_fit([a for a, _ in ok], [b for _, b in ok])
+        means = replicate_means(ok)
+        if len(means) >= 2:
+            fit = stats.linear_fit([m[0] for m in means], [m[1] for m in means])
     rate_plot(out, runs, results, spec, fit)
     lines += _balance_lines(runs, results) + _trend_lines(runs, results)
     if fit is not None:
-        xt = float(stats.inverse_linear(fit, TARGET)) if fit.slope != 0 else float("nan")
-        lines.append(f"Linear fit over {fit.n} speeds: rate = {fit.slope:.5f}·n {fit.intercept:+.4f} g/s, "
-                     f"R = {fit.r:.4f} ({'≥' if fit.r >= 0.98 else '<'} 0.98; paper 2: > {P.P2_FIG10_MIN_R:g}); "
-                     f"{TARGET:g} g/s at {xt:.2f} r/min (paper 2: {P.P2_TARGET_SPEED_RPM:g} r/min)"
-                     + (" - extrapolated beyond the sweep." if not min(a for a, _ in ok) <= xt <= max(a for a, _ in ok)
-                        else "."))
+        lines += speed_fit_lines(fit, ok, means, spec.replicates)
     if comp:
-        ratios = [r[7] for r in comp if r[7] != ""]
-        if ratios:
-            lines.append("Ours / paper 2: " + ", ".join(f"{r[1]:g} r/min, r_w {r[2]:g} mm, z_w {r[3]}: {r[7]:.3f}"
-                                                       for r in comp if r[7] != "") +
-                         f" (mean {np.mean(ratios):.3f}; aim ±25 %).")
+        settings = {}                        # replicate fills of one setting: the ratio of their mean rate
+        for r in comp:
+            if r[7] != "":
+                settings.setdefault((r[1], r[2], r[3]), []).append(r[7])
+        if settings:
+            lines.append("Ours / paper 2: " + ", ".join(
+                f"{n:g} r/min, r_w {rw:g} mm, z_w {z}: {np.mean(v):.3f}" + (f" ({len(v)} fills)" if len(v) > 1 else "")
+                for (n, rw, z), v in settings.items()) +
+                f" (mean {np.mean([np.mean(v) for v in settings.values()]):.3f}; aim ±25 %).")
     text = [f"# {exp}: paper 2's fluted-wheel metering in YADE (tier `{fidelity}`)", ""]
     text += [f"- {s}" for s in lines]
     if failed:

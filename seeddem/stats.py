@@ -385,6 +385,22 @@ def pure_error(x, y, decimals=9):
     return ss, df
 
 
+def line_lack_of_fit(x, y):
+    """Lack-of-fit F test of a straight line y = a + b x against the pure error of replicated x values:
+    {F, df_lof, df_pe, p, ss_lof, ss_pe}, or None without replicates or without spare levels (<= 2 x values)."""
+    x, y = _vector("x", x), _vector("y", y)
+    fit = linear_fit(x, y)
+    rss = float(((y - fit.predict(x)) ** 2).sum())
+    ss_pe, df_pe = pure_error(x[:, None], y)
+    df_lof = len(np.unique(np.round(x, 9))) - 2
+    if df_pe < 1 or df_lof < 1:
+        return None
+    ss_lof = max(rss - ss_pe, 0.0)
+    F = (ss_lof / df_lof) / (ss_pe / df_pe) if ss_pe > 0 else float("inf")
+    return {"F": F, "df_lof": df_lof, "df_pe": df_pe, "p": float(sps.f.sf(F, df_lof, df_pe)),
+            "ss_lof": ss_lof, "ss_pe": ss_pe}
+
+
 def press(fit):
     """Prediction error sum of squares, sum (e_i / (1 - h_ii))^2 (inf if a run has leverage 1)."""
     d = 1.0 - fit.leverage

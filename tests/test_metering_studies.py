@@ -12,11 +12,44 @@ from seeddem.runner import RunResult, validate_params
 def test_speed_sweep_runs_are_valid_scene_inputs():
     spec, runs = metering.design_runs("speed", "quick")
     speeds = [p["wheel_speed_rpm"] for _, p in runs]
-    assert len(runs) >= 6 and speeds == sorted(speeds) and {24.25, 38.17, 47.85, 55.67} <= set(speeds)
+    levels = sorted(set(speeds))
+    assert len(levels) >= 6 and {24.25, 38.17, 47.85, 55.67} <= set(levels)
+    assert spec.replicates >= 2 and len(runs) == spec.replicates * len(levels)
+    # replicate 1 keeps the unreplicated names and seeds (runs already done are reused); every fill is distinct
+    first = runs[:len(levels)]
+    assert [p["wheel_speed_rpm"] for _, p in first] == levels
+    assert [(n, p["seed"]) for n, p in first] == [(f"spd{i + 1:02d}", 7001 + i) for i in range(len(levels))]
+    assert runs[len(levels)][0] == "spd01r2" and runs[len(levels)][1]["seed"] == 7101
     for name, p in runs:
         assert p["groove_radius"] == 0.003 and p["groove_count"] == 20 and p["fidelity"] == "quick"
         validate_params("fluted_wheel.py", p)
-    assert len({p["seed"] for _, p in runs}) == len(runs)
+    assert len({p["seed"] for _, p in runs}) == len(runs) == len({n for n, _ in runs})
+
+
+def test_replicate_means_and_line_lack_of_fit():
+    from seeddem import stats
+    pts = [(10.0, 1.0), (10.0, 1.2), (20.0, 2.0), (20.0, 2.2), (30.0, 3.1), (30.0, 2.9)]
+    assert metering.replicate_means(pts) == [(10.0, pytest.approx(1.1), 2), (20.0, pytest.approx(2.1), 2),
+                                             (30.0, pytest.approx(3.0), 2)]
+    lof = stats.line_lack_of_fit(*zip(*pts))
+    # pure error: 3 pairs each (d/2)^2 * 2 = 0.02 -> 0.06 on 3 df; the means 1.1, 2.1, 3.0 leave a line residual
+    assert lof["df_pe"] == 3 and lof["df_lof"] == 1 and lof["ss_pe"] == pytest.approx(0.06)
+    assert lof["ss_lof"] == pytest.approx(2 * sum(r * r for r in (-0.0167, 0.0333, -0.0167)), rel=0.02)
+    curved = [(x, x * x / 100 + e) for x, _ in pts for e in (0.0,)] + [(x, x * x / 100 + 0.01) for x, _ in pts]
+    assert stats.line_lack_of_fit(*zip(*curved))["p"] < 0.01
+    assert stats.line_lack_of_fit([1.0, 2.0, 3.0], [1.0, 2.0, 3.5]) is None      # no replicates: no pure error
+
+
+def test_replicates_are_checked():
+    import tomllib
+    from seeddem.factors import parse_factor_spec
+    from seeddem import PROJECT_ROOT
+    data = tomllib.loads((PROJECT_ROOT / "designs" / "metering_speed.toml").read_text())
+    for bad in (0, 21, 2.5):
+        data["experiment"]["replicates"] = bad
+        with pytest.raises(InputError) as e:
+            parse_factor_spec(data)
+        assert e.value.field == "experiment.replicates" and "integer" in str(e.value)
 
 
 def test_l4_runs_follow_table8():
@@ -68,5 +101,6 @@ def test_runs_csv_feeds_the_doe_analysis(tmp_path):
     s = study_paper.run("metering-speed", tmp_path / "analysis", source=str(path))
     assert "R = 1.0000" in s.read_text()
     comp = metering.comparison(tmp_path, runs, results)
-    assert [round(c[1], 2) for c in comp] == [24.25, 38.17, 55.67]
+    assert sorted({round(c[1], 2) for c in comp}) == [24.25, 38.17, 55.67]
+    assert len(comp) == 3 * spec.replicates
     assert comp[0][7] == pytest.approx(0.08 * 24.25 / 2.02)
