@@ -349,6 +349,7 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
                                          "repose angle (deg), leave-one-out")]
     n_sim = len(R.rows)
     cpu = sum(r["cpu_time_s"] or 0.0 for r in R.rows)
+    run_wall = sum(r["wall_time_s"] or 0.0 for r in R.rows)     # the runs' own, whether made now or reused
     shares = [r["outside_engine_share"] for r in R.rows if r["outside_engine_share"] is not None]
     ref = _protocol_reference(fidelity)
     chosen = {f.parameter: float(doe._clean(float(f.to_actual(c)))) for f, c in zip(fs, best[0])}
@@ -360,7 +361,7 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
            "chosen_p_in_band": best[3], "validation_angles": vy, "validation_mean_deg": vmean,
            "validation_sd_deg": vsd, "validated": bool(validated), "validation_each_in_band": each_in,
            "region_ranges": ranges, "region_n_points": int(len(G)), "predicted_range_in_box": reach, "loo_z": [float(v) for v in z],
-           "wall_time_s": wall, "cpu_time_s_runs": cpu,
+           "wall_time_s": wall, "run_wall_time_s_sum": run_wall, "cpu_time_s_runs": cpu,
            "outside_engine_share_median": float(np.median(shares)) if shares else None,
            "protocol": ref, "files": [str(f) for f in files if f]}
     atomic_write_json(out / "adaptive.json", rec)
@@ -368,8 +369,9 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
              f"Factors searched: " + ", ".join(f"{f.symbol} {f.parameter} {f.low:g}-{f.high:g}" for f in fs)
              + f" (`{spec.path}`); target {target:g} ± {tol:g}°; run noise sd {noise_sd:g}° (tier default).", "",
              f"**{n_sim} simulations** ({rec['n_search']} search + {rec['n_validation']} validation; budget {budget}) "
-             f"against the {ref['n_runs_protocol']} of paper 1's protocol ({ref['source']}); wall time "
-             f"{wall / 60:.1f} min, {cpu / 60:.1f} CPU-min in the scenes."]
+             f"against the {ref['n_runs_protocol']} of paper 1's protocol ({ref['source']}); the runs' own wall "
+             f"time {run_wall / 60:.1f} min in sum, {cpu / 60:.1f} CPU-min in the scenes; this call took "
+             f"{wall / 60:.1f} min (runs already in the catalogue are reused, not re-run)."]
     if ref.get("n_runs_here") is not None:
         lines.append(f"The protocol at this tier on this machine (`make calibration`, {ref['path']}): "
                      f"{ref['n_runs_here']} runs, {ref['wall_time_s_here'] / 60:.1f} min wall.")
