@@ -259,8 +259,16 @@ def rate_plot(out, runs, results, spec, fit=None):
         groups[key][1].append(r.result[RESPONSE])
     series = {}
     for k, (x, y) in groups.items():
-        f = stats.linear_fit(x, y) if len(set(x)) >= 2 else None
-        series[k] = (x, y, f)
+        if len(set(x)) < len(x):              # replicate fills: each fill, then their means (sd bars) and the line
+            m = replicate_means(zip(x, y))
+            sd = [float(np.std([b for a, b in zip(x, y) if round(a, 9) == mx], ddof=1)) if n > 1 else 0.0
+                  for mx, _, n in m]
+            series[f"{k}, each fill"] = (x, y, None)
+            series[f"{k}, mean ± sd of the fills"] = ([a for a, _, _ in m], [b for _, b, _ in m],
+                                                      stats.linear_fit([a for a, _, _ in m], [b for _, b, _ in m])
+                                                      if len(m) >= 2 else None, sd)
+        else:
+            series[k] = (x, y, stats.linear_fit(x, y) if len(set(x)) >= 2 else None)
     for z in (16, 20):
         x, y = P.P2_TABLE9_SPEED_RPM, P.P2_TABLE9_RATE_G_S[z]
         series[f"paper 2 Table 9, r_w 3 mm, z_w {z}"] = (x, y, stats.linear_fit(x, y))

@@ -159,11 +159,15 @@ def predicted_vs_observed(path, y, y_pred, labels=None, response="response"):
 
 def rate_vs_speed_plot(path, series, target=None, target_x=None, xlabel="speed (r/min)",
                        ylabel="metering rate (g/s)"):
-    """``series``: {label: (x, y, LinearFit or None)}; draws points, fitted lines, target and its speed."""
+    """``series``: {label: (x, y, LinearFit or None[, yerr])}; draws points (with error bars if given), fitted
+    lines, target and its speed."""
     fig, ax = plt.subplots(figsize=(5.6, 4.0))
-    for label, (x, y, fit) in series.items():
+    for label, (x, y, fit, *err) in series.items():
         x, y = np.asarray(x, float), np.asarray(y, float)
-        pts = ax.plot(x, y, "o", label=label)[0]
+        if err and err[0] is not None:
+            pts = ax.errorbar(x, y, yerr=err[0], fmt="s", ms=4, capsize=3, label=label).lines[0]
+        else:
+            pts = ax.plot(x, y, "o", label=label)[0]
         if fit is not None:
             xs = np.linspace(x.min(), x.max(), 50)
             ax.plot(xs, fit.predict(xs), "-", color=pts.get_color(), lw=1,
