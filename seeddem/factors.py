@@ -53,6 +53,7 @@ KINDS = ("continuous", "integer", "dummy")
 GOALS = ("max", "min", "target")
 _TOP_KEYS = {"schema", "experiment", "response", "fixed", "factors"}
 MAX_REPLICATES = 20
+REPLICATING_SCENES = ("fluted_wheel",)   # the studies that honour experiment.replicates (seeddem.metering)
 _EXP_KEYS = {"name", "design", "source", "scene", "label_prefix", "center_points", "n_steps", "replicates",
              "description", "notes"}
 _RESP_KEYS = {"columns", "goal", "target", "tolerance", "units", "notes"}
@@ -381,6 +382,10 @@ def parse_factor_spec(data, path=None):
     replicates = _number("experiment.replicates", exp.get("replicates", 1), integer=True)
     if not 1 <= replicates <= MAX_REPLICATES:
         raise InputError("experiment.replicates", f"must be an integer in [1, {MAX_REPLICATES}], got {replicates}")
+    if replicates > 1 and exp.get("scene") not in REPLICATING_SCENES:
+        raise InputError("experiment.replicates", f"only the studies of scene {' / '.join(REPLICATING_SCENES)} "
+                                                  f"run replicate fills (seeddem.metering); got scene "
+                                                  f"{exp.get('scene')!r}: leave replicates at 1")
     prefix = exp.get("label_prefix", _DEFAULT_PREFIX[design])
     if not isinstance(prefix, str) or not prefix or any(c.isspace() or c == "#" for c in prefix):
         raise InputError("experiment.label_prefix", f"must be a non-empty string without blanks, got {prefix!r}")

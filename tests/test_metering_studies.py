@@ -50,6 +50,10 @@ def test_replicates_are_checked():
         with pytest.raises(InputError) as e:
             parse_factor_spec(data)
         assert e.value.field == "experiment.replicates" and "integer" in str(e.value)
+    data["experiment"].update(replicates=2, scene="cylinder_lift")     # the lift studies would ignore it
+    with pytest.raises(InputError) as e:
+        parse_factor_spec(data)
+    assert e.value.field == "experiment.replicates" and "fluted_wheel" in str(e.value)
 
 
 def test_l4_runs_follow_table8():
