@@ -188,8 +188,10 @@ def test_holdout_split_predicts_the_lift_from_single_seed_tests():
     res = report.analyse(rows, 'tied', sim, holdout_experiments=['lift'])
     H = res['heldout']
     assert H['mode'] == 'split'
-    assert all(math.isnan(z) for r, z in zip(res['rows'], H['z_before']) if r.experiment != 'lift')
-    assert H['gap_before'] > 2        # single-seed tests say nothing of rolling resistance
+    assert all(math.isnan(z) for r, z in zip(res['rows'], H['z_before_all']) if r.experiment != 'lift')
+    assert H['gap_before_all'] > 2    # single-seed tests say nothing of rolling resistance
+    # ... so its level cannot be recalibrated from them: the fold is skipped (with the reason), not scored
+    assert H['folds'] == 0 and len(H['skipped']) == 1 and 'not identifiable' in H['skipped'][0][1]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -199,7 +201,7 @@ class CachedFakeSimulator(FakeSimulator):
     """FakeSimulator with a run cache of CACHED extra model-side lift fills per setting (seeds 1..CACHED),
     like Simulator.replicates / replicate_groups; lifts with template `fail` fail, like a pile that never
     comes to rest."""
-    CACHED = 6
+    CACHED = 10
 
     def __init__(self, noise=1.0, fail=()):
         super().__init__(noise)
@@ -309,3 +311,70 @@ def test_failed_probe_is_unknown_not_zero():
     assert list(E['known']) == list(~lift) and E['dof_after'] == (~lift).sum() - res['ident']['pinned'] - 1
     assert np.all(E['d'][lift] == 0)
     assert res['ranking'][0] == 'moisture_cohesion', res['ranking']
+
+
+# ------------------------------------------------------------------------------------------------
+# the held-out metric (plan item P2): hand-computed numbers
+# ------------------------------------------------------------------------------------------------
+def test_excess_gap_and_its_shrink():
+    assert D.excess_gap(0.8) == 0.0 and D.excess_gap(1.0) == 0.0
+    assert D.excess_gap(math.sqrt(5.0)) == pytest.approx(2.0)           # sqrt(5 - 1)
+    # before sqrt(5) (excess 2), after sqrt(2) (excess 1): half the excess gap is gone
+    assert D.excess_shrink(math.sqrt(5.0), math.sqrt(2.0)) == pytest.approx(0.5)
+    assert D.excess_shrink(math.sqrt(5.0), 0.9) == pytest.approx(1.0)  # down to the noise floor
+    assert math.isnan(D.excess_shrink(0.9, 0.5))                          # nothing to shrink
+
+
+def test_median_shrink_only_over_cases_with_a_gap():
+    cases = [(0.9, True), (0.1, False), (0.5, True), (float('nan'), True), (0.7, True), (-3.0, False)]
+    med, n = D.median_shrink(cases)
+    assert n == 3 and med == pytest.approx(0.7)
+    assert D.median_shrink([(0.2, True), (0.6, True)]) == (pytest.approx(0.4), 2)
+    med, n = D.median_shrink([(0.5, False)])
+    assert n == 0 and math.isnan(med)
+
+
+def test_prediction_residual_variance_adds_the_fits_uncertainty():
+    # one parameter (a common offset), two training rows of variance 4 and one held-out row of variance 4:
+    # the fitted offset has variance 4/2, so the held-out residual has variance 4 + 2 = 6
+    C = 4.0 * np.eye(3)
+    X = np.ones((3, 1))
+    V = D.prediction_residual_cov(C, np.array([2]), np.array([0, 1]), X)
+    assert V[0, 0] == pytest.approx(6.0)
+    # no fitted parameter: just the row's own variance
+    assert D.prediction_residual_cov(C, np.array([2]), np.array([0, 1]), np.zeros((3, 0)))[0, 0] == 4.0
+    # the held-out row's noise shares 1 with each training row: 4 + 2 - 2 * (1/2)(1 + 1) = 4
+    C2 = C.copy()
+    C2[2, :2] = C2[:2, 2] = 1.0
+    assert D.prediction_residual_cov(C2, np.array([2]), np.array([0, 1]), X)[0, 0] == pytest.approx(4.0)
+
+
+def test_fold_without_what_pins_a_parameter_is_skipped():
+    # rows 0, 1 see parameter a, row 2 sees b only: holding out row 2 leaves b unidentified
+    Js = np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 3.0]])
+    ok, why, _ = D.fold_identifiable(Js[:2], 2)
+    assert not ok and 'identify 1 of the 2' in why
+    assert D.fold_identifiable(Js[1:], 2)[0]
+    # an effect that only the baseline's own directions carry on the training rows: not identifiable
+    ok, why, _ = D.fold_identifiable(Js[1:], 2, d_t=np.array([1.0, 1.0]))
+    assert not ok and 'not identifiable' in why
+    # a discrete level needs >= DETECTABLE sigma left after the baseline; a continuous one only a nonzero part
+    Js3 = np.array([[1.0], [0.0], [0.0]])
+    assert not D.fold_identifiable(Js3, 1, d_t=np.array([0.0, 0.5, 0.0]), discrete=True)[0]
+    assert D.fold_identifiable(Js3, 1, d_t=np.array([0.0, 0.5, 0.0]), discrete=False)[0]
+
+
+def test_heldout_studentises_and_skips_unidentifiable_folds():
+    # rows 0, 1, 2 measure the same offset p (sigma 1 each), row 3 sees nothing of it. A residual of +3 in
+    # row 0: held out, the others predict 0 with variance 1 + 1/2, so z = 3 / sqrt(1.5); row 3 (J = 0) is
+    # predicted by the start point: z = its residual, 0
+    e0 = np.array([3.0, 0.0, 0.0, 0.0])
+    J = np.array([[1.0], [1.0], [1.0], [0.0]])
+    H = D.heldout(e0, J, np.eye(4), None)
+    assert H['z_before'][0] == pytest.approx(3.0 / math.sqrt(1.5))
+    assert H['z_before'][1] == pytest.approx(-1.5 / math.sqrt(1.5))       # offset (3 + 0) / 2 = 1.5
+    assert H['folds'] == 4 and not H['skipped']
+    # only row 0 sees the parameter: holding it out leaves nothing to fit it on
+    H = D.heldout(e0, np.array([[1.0], [0.0], [0.0], [0.0]]), np.eye(4), None)
+    assert H['folds'] == 3 and len(H['skipped']) == 1 and H['skipped'][0][0] == [0]
+    assert math.isnan(H['z_before'][0])

@@ -88,7 +88,9 @@ def cmd_validate(a):
                           confident=res['confident'], chi2=res['base']['chi2'], dof=res['base']['dof'],
                           p=res['base']['p'], dchi2_top=E[order]['dchi2'] if order else None,
                           gap_before=res['heldout']['gap_before'], gap_after=res['heldout']['gap_after'],
-                          shrink=res['heldout']['shrink'], wall_s=time.time() - tc,
+                          shrink=res['heldout']['shrink'], shrink_raw=res['heldout']['shrink_raw'],
+                          folds=res['heldout']['folds'], folds_skipped=len(res['heldout']['skipped']),
+                          wall_s=time.time() - tc,
                           rank_of_truth=(res['ranking'].index(lab) + 1) if lab in res['ranking'] else None,
                           report=str(rp.relative_to(out))))
         print('%-36s truth %-20s -> %s (top %s)' % (name, lab, res['verdict'],
@@ -96,6 +98,14 @@ def cmd_validate(a):
     wall = time.time() - t0
     write_validation(out, cases, sim, wall)
     return 0
+
+
+def _f2(x):
+    return '%.2f' % x if x is not None and math.isfinite(x) else '—'
+
+
+def _pct(x):
+    return '%.0f %%' % (100 * x) if x is not None and math.isfinite(x) else '—'
 
 
 def _ok(c):
@@ -112,8 +122,8 @@ def write_validation(out, cases, sim, wall):
     first = [c for c in inlib if c['top_ranked'] == c['truth']]
     first_order = [c for c in inlib if c['first_in_order'] == c['truth']]
     conf_ok = [c for c in inlib if c['confident'] and c['verdict'] == 'explained by %s' % c['truth']]
-    shr = sorted(c['shrink'] for c in inlib if c['shrink'] is not None and math.isfinite(c['shrink']))
-    med = shr[len(shr) // 2] if len(shr) % 2 else (0.5 * (shr[len(shr) // 2 - 1] + shr[len(shr) // 2]) if shr else float('nan'))
+    med, n_med = D.median_shrink([(c['shrink'], c['gap']) for c in inlib])
+    n_gap = sum(1 for c in inlib if c['gap'])
     nulls = [c for c in cases if c['truth'] == 'none']
     ools = [c for c in cases if c['truth'] == 'out_of_library']
     # confusion matrix: truth x (verdict class)
@@ -161,21 +171,23 @@ def write_validation(out, cases, sim, wall):
          '- out-of-library case(s): %s' % '; '.join('%s -> %s%s' % (
              c['case'], c['verdict'], ' (NOT confident: ok)' if not c['confident'] else ' (confident: WRONG)')
              for c in ools),
-         '- median shrink of the overall held-out gap, in-library cases: **%.0f %%** (target >= 60 %%)' % (100 * med),
+         '- median shrink of the excess held-out gap (studentised; sqrt(max(gap^2 - 1, 0))), over the in-library '
+         'cases with a significant baseline gap: **%s** over %d case(s) (%d in-library cases have a significant '
+         'gap; a case whose excess gap before is 0 or whose every fold is unidentifiable has no shrink) '
+         '(target >= 60 %%)' % ('%.0f %%' % (100 * med) if math.isfinite(med) else '—', n_med, n_gap),
          '- cost: %d distinct simulations used (shared cache, %s), %.0f s of simulation wall time when run from '
          'scratch; this call simulated %d new runs in %.0f s; suite wall time %.0f s' % (
              len(sim.asked), sim.cache_dir, cost, sim.simulated, sim.wall_s, wall), '',
          '## Cases', '',
-         '| case | truth (level) | verdict | top ranked | rank of truth | baseline chi2 / dof (p) | held-out gap before -> after | shrink | ok |',
+         '| case | truth (level) | verdict | top ranked | rank of truth | baseline chi2 / dof (p) | held-out gap before -> after (folds used / skipped) | shrink of the excess gap (raw) | ok |',
          '|---|---|---|---|---|---|---|---|---|']
     for c in cases:
-        L.append('| [%s](%s) | %s (%s) | %s | %s (%s) | %s | %.1f / %d (%.2g) | %.2f -> %.2f | %s | %s |' % (
+        L.append('| [%s](%s) | %s (%s) | %s | %s (%s) | %s | %.1f / %d (%.2g) | %s -> %s (%d / %d) | %s (%s) | %s |' % (
             c['case'], c['report'], c['truth'], c['truth_level'], c['verdict'],
             c['top_ranked'] or 'none improves the fit, first: %s' % c['first_in_order'],
             '%.3g' % c['top_level'] if c['top_level'] is not None else '—', c['rank_of_truth'] or '—',
-            c['chi2'], c['dof'], c['p'], c['gap_before'], c['gap_after'],
-            '%.0f %%' % (100 * c['shrink']) if c['shrink'] is not None and math.isfinite(c['shrink']) else '—',
-            'yes' if _ok(c) else '**no**'))
+            c['chi2'], c['dof'], c['p'], _f2(c['gap_before']), _f2(c['gap_after']), c['folds'], c['folds_skipped'],
+            _pct(c['shrink']), _pct(c['shrink_raw']), 'yes' if _ok(c) else '**no**'))
     L += ['', '## Confusion matrix (truth x verdict)', '', '| truth \\ verdict | ' + ' | '.join(cols) + ' |',
           '|---' * (len(cols) + 1) + '|']
     for t in M:
@@ -187,11 +199,12 @@ def write_validation(out, cases, sim, wall):
     atomic_write_text(out / 'summary.md', '\n'.join(L) + '\n')
     atomic_write_json(out / 'summary.json', report._clean({'cases': cases, 'ranked_first': len(first),
                                             'first_in_order': len(first_order), 'in_library': len(inlib),
-                                            'median_shrink': med, 'simulations': len(sim.asked),
+                                            'median_shrink': med, 'median_shrink_cases': n_med,
+                                            'in_library_with_gap': n_gap, 'simulations': len(sim.asked),
                                             'simulation_cost_s': cost, 'wall_s': wall,
                                             'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s}))
-    print('ranked first %d/%d, median shrink %.0f %%, %d simulations, wall %.0f s -> %s' % (
-        len(first), len(inlib), 100 * med, len(sim.asked), wall, out / 'summary.md'))
+    print('ranked first %d/%d, median shrink %.0f %% over %d case(s), %d simulations, wall %.0f s -> %s' % (
+        len(first), len(inlib), 100 * med, n_med, len(sim.asked), wall, out / 'summary.md'))
 
 
 def cmd_physical(a):

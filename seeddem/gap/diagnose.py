@@ -34,10 +34,12 @@ DETECTABLE = 1.0        # |compensated signature| (in sigma) at the top probe be
 IMPROVES = 1.0          # delta-chi2 below this for every candidate: none improves the fit (a free level fitted
                         # to pure noise lowers chi2 by 1 on average), so the ranking is noise and says nothing
 GRID = 121              # levels searched per effect (continuous effects)
+RANK_RTOL = 1e-6        # held-out folds: a singular value below this share of the largest is a rank deficiency
 NOISE_PASSES = 3        # sigma <-> baseline shift fixed-point passes (J's noise grows with the shift)
 
 THRESHOLDS = dict(ALPHA_GAP=ALPHA_GAP, ALPHA_EFFECT=ALPHA_EFFECT, ALPHA_FIT=ALPHA_FIT, PIN_SV=PIN_SV,
-                  ISOLABLE_COS=ISOLABLE_COS, CLEAR_MARGIN=CLEAR_MARGIN, DETECTABLE=DETECTABLE, IMPROVES=IMPROVES)
+                  ISOLABLE_COS=ISOLABLE_COS, CLEAR_MARGIN=CLEAR_MARGIN, DETECTABLE=DETECTABLE, IMPROVES=IMPROVES,
+                  RANK_RTOL=RANK_RTOL)
 
 
 def total_sigma(se, sim_sd, R0, Rp=None):
@@ -320,48 +322,154 @@ def diagnose(y, se, f0, sim_sd, R0, J, scale, names, effects, holdout=None, Rp=N
                effects=out_eff, ranking=ranking, isolability=iso, gap=bool(gap), verdict=verdict, best=best,
                improves=improves, alpha_effect=alpha_e, attributed=verdict.startswith('explained by'),
                confident=verdict.startswith('explained by') and 'not told apart' not in verdict)
-    res['heldout'] = heldout(e0, Jsc, C, out_eff.get(best), holdout)
+    res['heldout'] = heldout(e0, Jsc, C, out_eff.get(best), holdout, k)
     return res
 
 
-def heldout(e0, Jsc, C, best, mask=None):
+def excess_gap(g):
+    """The part of an rms studentised gap above the noise floor: sqrt(max(g^2 - 1, 0)). A model that is right
+    gives g ~ 1 (studentised residuals have unit variance), so a gap at the floor has nothing to shrink."""
+    g = float(g)
+    return math.sqrt(max(g * g - 1.0, 0.0)) if math.isfinite(g) else float('nan')
+
+
+def excess_shrink(gap_before, gap_after):
+    """1 - excess(after) / excess(before): the share of the excess gap the recalibration with the effect
+    removes (NaN when the baseline gap is at the noise floor: nothing to shrink)."""
+    eb, ea = excess_gap(gap_before), excess_gap(gap_after)
+    return 1.0 - ea / eb if eb > 0 else float('nan')
+
+
+def median_shrink(cases):
+    """Median shrink over the cases with a significant baseline gap. cases: [(shrink, significant)].
+    Returns (median, number of cases it is taken over); NaN shrinks (no excess gap, no identifiable fold)
+    are left out. (NaN, 0) when no case qualifies."""
+    v = sorted(float(x) for x, sig in cases if sig and x is not None and math.isfinite(float(x)))
+    if not v:
+        return float('nan'), 0
+    return float(np.median(v)), len(v)
+
+
+def prediction_residual_cov(C, held, train, X):
+    """Covariance of the held-out residual r_h = e_h - X_h b, b the generalised least-squares fit of the
+    training rows, b = (X_t' C_tt^-1 X_t)^-1 X_t' C_tt^-1 e_t, when e has covariance C:
+        C_hh + X_h M X_h' - X_h G C_th - C_ht G' X_h',  M = (X_t' C_tt^-1 X_t)^-1, G = M X_t' C_tt^-1
+    (measurement + model noise of the held-out row, plus the uncertainty of the recalibrated prediction, minus
+    what the held-out row's noise shares with the training rows). X: (n, q) raw design columns (q = 0: the
+    start point predicts, the covariance is C_hh)."""
+    C = np.asarray(C, float)
+    X = np.asarray(X, float).reshape(C.shape[0], -1)
+    Chh = C[np.ix_(held, held)]
+    if X.shape[1] == 0:
+        return Chh
+    Ct = C[np.ix_(train, train)]
+    Xt, Xh = X[train], X[held]
+    CiX = np.linalg.solve(Ct, Xt)
+    M = np.linalg.pinv(Xt.T @ CiX)
+    G = M @ CiX.T
+    Cth = C[np.ix_(train, held)]
+    XGC = Xh @ G @ Cth
+    return Chh + Xh @ M @ Xh.T - XGC - XGC.T
+
+
+def fold_identifiable(Jt, k_full, d_t=None, discrete=False, rtol=RANK_RTOL, min_visible=DETECTABLE):
+    """Can a fold's training rows identify what the recalibration fits? Jt: whitened training Jacobian
+    (scaled), k_full: the baseline combinations the whole data pin (the fold refits as many); d_t: the effect's
+    whitened signature on the training rows at its top probe (None: the baseline only).
+    Returns (ok, reason, identifiability of Jt). Not identifiable: the training rows have fewer than k_full
+    singular values >= rtol * the largest (rank deficient: a combination would rest on its start value, which
+    no predictive sd covers); or the effect's compensated signature (after the k_full combinations) is
+    < rtol of the signature (continuous level: a weakly seen level is still identified, its uncertainty is in
+    the predictive sd) or < min_visible sigma (discrete level: a choice among probes, no sd to carry it)."""
+    idt = identifiability(Jt, ['p%d' % j for j in range(Jt.shape[1])])
+    sv = idt['sv']
+    rank = int(np.sum(sv >= rtol * sv[0])) if len(sv) and sv[0] > 0 else 0
+    if rank < k_full:
+        return False, 'the other rows identify %d of the %d baseline combinations' % (rank, k_full), idt
+    if d_t is not None:
+        nd = float(np.linalg.norm(d_t))
+        vis = float(np.linalg.norm(projector_out(Jt, idt['V'], k_full) @ d_t))
+        if discrete and vis < min_visible:
+            return False, ('the other rows leave %.2f sigma of the effect after the baseline (< %g; a discrete '
+                           'level): its level is not identifiable' % (vis, min_visible)), idt
+        if not discrete and (nd == 0 or vis < rtol * nd):
+            return False, 'the other rows do not see the effect once the baseline is fitted: its level is not identifiable', idt
+    return True, '', idt
+
+
+def heldout(e0, Jsc, C, best, mask=None, k_full=None):
     """Gap before / after on rows not used for the recalibration.
     e0 = y - f0 (raw), Jsc = J * scale, C the total covariance (each training set is whitened with its own
-    block of C); a held-out row's z is its raw prediction error / sigma.
+    block of C). A held-out row's z is studentised: its raw prediction error divided by its predictive sd
+    (prediction_residual_cov: measurement and model noise plus the recalibrated prediction's uncertainty,
+    the effect level's included when it is fitted), so a right model gives z ~ N(0, 1).
     mask None: leave-one-observable-out (each row predicted from a fit to all the others); else the rows
-    with mask True are predicted from a fit to the rest. Rows where the best effect's signature is unknown
-    take no part, before or after (the two gaps are then on the same rows and the same training sets).
-    Returns dict(z_before, z_after, gap_before, gap_after, shrink, mode)."""
+    with mask True are predicted from a fit to the rest. A fold whose training rows cannot identify the
+    recalibrated parameters (fold_identifiable; k_full: the combinations the whole data pin) is skipped,
+    before and after, with its reason. Rows where the best effect's signature is unknown take no part.
+    gap = rms of the studentised held-out residuals; shrink = excess_shrink (the gap above the noise floor).
+    Returns dict(z_before, z_after, gap_before, gap_after, shrink, shrink_raw, excess_before, excess_after,
+    skipped [(rows, reason)], folds, mode, z_before_all / gap_before_all: the baseline's prediction on every
+    fold it can identify, the ones skipped only because the effect is not identifiable there included)."""
     n = len(e0)
-    sigma = np.sqrt(np.diag(C))
+    C = np.asarray(C, float)
     known = best['known'] if best is not None else np.ones(n, bool)
     sets = [np.array([i]) for i in np.flatnonzero(known)] if mask is None else [np.flatnonzero(mask & known)]
-    zb, za = np.full(n, np.nan), np.full(n, np.nan)
-
-    def fit_on(rows_t):
-        Wt = whitener(C[np.ix_(rows_t, rows_t)])
-        Jt = Wt @ Jsc[rows_t]
-        idt = identifiability(Jt, ['p%d' % j for j in range(Jsc.shape[1])])
-        return Wt, Jt, Wt @ e0[rows_t], idt
+    zb, za, zb_all = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    skipped, folds = [], 0
+    if k_full is None:
+        W = whitener(C[np.ix_(known, known)])
+        k_full = identifiability(W @ Jsc[known], ['p%d' % j for j in range(Jsc.shape[1])])['pinned']
     for held in sets:
         if held.size == 0:
             continue
         train = np.setdiff1d(np.flatnonzero(known), held)
         if train.size == 0:
+            skipped.append((held.tolist(), 'no other rows'))
             continue
-        Wt, Jt, rt, idt = fit_on(train)
-        u, _ = fit_pinned(rt, Jt, idt['V'], idt['pinned'])
-        zb[held] = (e0[held] - Jsc[held] @ u) / sigma[held]
+        Wt = whitener(C[np.ix_(train, train)])
+        Jt, rt = Wt @ Jsc[train], Wt @ e0[train]
+        g = best['g'] if best is not None else None
+        d_t = None
+        if best is not None and best.get('top_level'):
+            d_t = Wt @ g(best['top_level'])[train]
+        ok_b, why, idt = fold_identifiable(Jt, k_full)
+        ok = ok_b
+        lv = best['profile'][0] if best is not None else None
+        disc = list(lv) if lv is not None and len(lv) < 10 else None
+        if ok_b and d_t is not None:
+            ok, why, _ = fold_identifiable(Jt, k_full, d_t, discrete=disc is not None)
+        if not ok:
+            skipped.append((held.tolist(), why))
+        if not ok_b:
+            continue
+        Vk = idt['V'][:, :k_full]
+        X = Jsc @ Vk                       # raw design of the refitted combinations
+        u, _ = fit_pinned(rt, Jt, idt['V'], k_full)
+        sd_b = np.sqrt(np.diag(prediction_residual_cov(C, held, train, X)))
+        zb_all[held] = (e0[held] - Jsc[held] @ u) / sd_b      # the baseline's prediction, identifiable
+        if not ok:
+            continue
+        folds += 1
+        zb[held] = zb_all[held]
         if best is None:
             za[held] = zb[held]
             continue
-        g = best['g']
         gs = (lambda Wt, train: (lambda s: Wt @ g(s)[train]))(Wt, train)
-        lv = best['profile'][0]
-        disc = list(lv) if len(lv) < 10 else None
-        f = fit_with_effect(rt, Jt, idt['V'], idt['pinned'], gs, float(lv[0]), float(lv[-1]), disc)
-        za[held] = (e0[held] - g(f['s'])[held] - Jsc[held] @ f['u']) / sigma[held]
+        f = fit_with_effect(rt, Jt, idt['V'], k_full, gs, float(lv[0]), float(lv[-1]), disc)
+        Xa = X
+        if disc is None:                   # a fitted continuous level: its uncertainty is in the prediction
+            lo, hi = float(lv[0]), float(lv[-1])
+            h = 1e-3 * (hi - lo)
+            a, b = max(lo, f['s'] - h), min(hi, f['s'] + h)
+            Xa = np.hstack([X, ((g(b) - g(a)) / (b - a))[:, None]])
+        sd_a = np.sqrt(np.diag(prediction_residual_cov(C, held, train, Xa)))
+        za[held] = (e0[held] - g(f['s'])[held] - Jsc[held] @ f['u']) / sd_a
     ok = ~np.isnan(zb) & ~np.isnan(za)
-    gb, ga = rms(zb[ok]), rms(za[ok])
-    return dict(z_before=zb, z_after=za, gap_before=gb, gap_after=ga,
-                shrink=(1 - ga / gb) if gb > 0 else float('nan'), mode='leave-one-out' if mask is None else 'split')
+    gb, ga = (rms(zb[ok]), rms(za[ok])) if ok.any() else (float('nan'), float('nan'))
+    return dict(z_before=zb, z_after=za, gap_before=gb, gap_after=ga, shrink=excess_shrink(gb, ga),
+                z_before_all=zb_all, gap_before_all=rms(zb_all[~np.isnan(zb_all)]) if (~np.isnan(zb_all)).any()
+                else float('nan'),
+                shrink_raw=(1 - ga / gb) if gb > 0 else float('nan'), excess_before=excess_gap(gb),
+                excess_after=excess_gap(ga), skipped=skipped, folds=folds,
+                mode='leave-one-out' if mask is None else 'split')

@@ -44,6 +44,10 @@ def _fmt(x, d=2):
     return ('%.' + str(d) + 'f') % x
 
 
+def _pct(x):
+    return '%.0f %%' % (100 * x) if x is not None and math.isfinite(x) else '—'
+
+
 def _label(r):
     c = r.conditions
     bits = [str(c[k]) for k in ('wall_material', 'drop_height', 'pose', 'lift_speed') if k in c]
@@ -102,9 +106,9 @@ def figures(res, out):
     ax.set_yticks(yy)
     ax.set_yticklabels(labels, fontsize=8)
     ax.invert_yaxis()
-    ax.set_xlabel('held-out standardised residual (%s)' % H['mode'])
+    ax.set_xlabel('held-out studentised residual (%s; skipped folds blank)' % H['mode'])
     ax.legend(fontsize=8)
-    ax.set_title('Before / after on held-out conditions: shrink %s %%' % _fmt(100 * H['shrink'], 0))
+    ax.set_title('Before / after on held-out conditions: excess-gap shrink %s' % _pct(H['shrink']))
     fig.tight_layout()
     figs['before_after'] = atomic_savefig(fig, out / 'before_after.png', dpi=110)
     plt.close(fig)
@@ -154,10 +158,11 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
     if res['best']:
         E = res['effects'][res['best']]
         L += ['Best candidate: `%s` at %s = %s (delta chi2 %.1f, p %.2g; chi2 after %.1f on %d dof, p %.2g). '
-              'Held-out gap (%s, rms standardised residual): %.2f before, %.2f after: shrink %s %%.'
+              'Held-out gap (%s, rms studentised residual, %d fold(s), %d skipped): %s before, %s after: shrink of '
+              'the excess gap %s.'
               % (res['best'], EFFECTS[res['best']].param, _fmt(E['level'], 3), E['dchi2'], E['p_effect'], E['chi2'],
-                 E['dof_after'], E['p_after'], H['mode'], H['gap_before'], H['gap_after'],
-                 _fmt(100 * H['shrink'], 0)), '']
+                 E['dof_after'], E['p_after'], H['mode'], H['folds'], len(H['skipped']), _fmt(H['gap_before']),
+                 _fmt(H['gap_after']), _pct(H['shrink'])), '']
     L += ['## 1. Identifiability (before any calibration)', '',
           'Standardised Jacobian of the %d observables on the %d baseline parameters (unit: %s). '
           'A combination is pinned when its singular value is >= %g (one unit moves the fit by >= 1 sigma); '
@@ -234,9 +239,18 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
            if H['mode'] == 'leave-one-out' else
            'Calibrated on every experiment except %s, which are predicted (not used for the recalibration).'
            % ', '.join(res['holdout_experiments'])), '',
-          'Overall gap: **%.2f before, %.2f after** (shrink %s %%).' % (H['gap_before'], H['gap_after'],
-                                                                       _fmt(100 * H['shrink'], 0)), '',
-          '| observable | z before | z after |', '|---|---|---|']
+          'Each held-out residual is studentised: divided by its predictive sd (measurement and model noise of '
+          'the row, plus the uncertainty of the recalibrated prediction, the fitted level\'s included), so a '
+          'right model gives an rms near 1. A fold whose other rows cannot identify the recalibrated parameters '
+          '(they pin fewer baseline combinations than the whole data, or leave the effect < %g sigma after the '
+          'baseline) is skipped, before and after. Shrink is taken on the excess gap sqrt(max(gap^2 - 1, 0)): a '
+          'gap at the noise floor has nothing to shrink.' % D.DETECTABLE, '',
+          'Overall gap over %d fold(s): **%s before, %s after**; excess gap %s -> %s: shrink %s (raw rms ratio: %s).'
+          % (H['folds'], _fmt(H['gap_before']), _fmt(H['gap_after']), _fmt(H['excess_before']),
+             _fmt(H['excess_after']), _pct(H['shrink']), _pct(H['shrink_raw'])), '']
+    for held, why in H['skipped']:
+        L.append('- fold %s skipped: %s.' % (', '.join(_label(rows[i]) for i in held), why))
+    L += ['', '| observable | z before | z after |', '|---|---|---|']
     for r, zb, za in zip(rows, H['z_before'], H['z_after']):
         if not math.isnan(zb):
             L.append('| %s | %+.2f | %+.2f |' % (_label(r), zb, za))
@@ -328,6 +342,9 @@ def _summary(res):
         'isolability': {'%s|%s' % k: v for k, v in res['isolability'].items()},
         'heldout': {'mode': res['heldout']['mode'], 'gap_before': res['heldout']['gap_before'],
                     'gap_after': res['heldout']['gap_after'], 'shrink': res['heldout']['shrink'],
+                    'shrink_raw': res['heldout']['shrink_raw'], 'excess_before': res['heldout']['excess_before'],
+                    'excess_after': res['heldout']['excess_after'], 'folds': res['heldout']['folds'],
+                    'skipped': [{'rows': [rows[i].key for i in h], 'reason': w} for h, w in res['heldout']['skipped']],
                     'z_before': {r.key: float(z) for r, z in zip(rows, res['heldout']['z_before'])},
                     'z_after': {r.key: float(z) for r, z in zip(rows, res['heldout']['z_after'])}},
         'thresholds': D.THRESHOLDS, 'model': res['model'],
