@@ -128,8 +128,10 @@ SCENE_FIXED = {
 BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 'restitution_basis': 'edem'}
 
 #: replicate runs per setting on the model side: (centre, finite-difference, effect probe). Single-seed tests
-#: need one run per setting: their noise is the within-run scatter of 3 tilts / 32 drops.
-REPLICATES = {'single_incline.py': (1, 1, 1), 'single_drop.py': (1, 1, 1), 'cylinder_lift.py': (2, 1, 1)}
+#: need one run per setting: their noise is the within-run scatter of 3 tilts / 32 drops. The lift (no common
+#: random numbers: every fill is an independent draw) takes 8 centre fills, 4 per finite difference and 4 per
+#: effect probe (plan item P3 of docs/GAP_DIAGNOSIS_ANALYSIS.md; shared by every case through the run cache)
+REPLICATES = {'single_incline.py': (1, 1, 1), 'single_drop.py': (1, 1, 1), 'cylinder_lift.py': (8, 4, 4)}
 #: scenes where replicate r at two settings are NOT common random numbers: a fill is chaotic, so seed 1 at a
 #: probe is uncorrelated with seed 1 at the centre (the single-seed tests keep their start orientations)
 NO_CRN_SCENES = ('cylinder_lift.py',)
