@@ -378,3 +378,56 @@ def test_heldout_studentises_and_skips_unidentifiable_folds():
     H = D.heldout(e0, np.array([[1.0], [0.0], [0.0], [0.0]]), np.eye(4), None)
     assert H['folds'] == 3 and len(H['skipped']) == 1 and H['skipped'][0][0] == [0]
     assert math.isnan(H['z_before'][0])
+
+
+# ------------------------------------------------------------------------------------------------
+# the detectability rule (plan item P5): hand-computed numbers
+# ------------------------------------------------------------------------------------------------
+def _rule_table(d):
+    """Two lift rows, one baseline parameter that moves both alike, an effect moving them apart by +-d per
+    0.1 of moisture_cohesion: the baseline absorbs nothing of it, lambda(s) = 2 (d s / 0.1)^2 / se^2."""
+    from types import SimpleNamespace
+    th = SimpleNamespace(name='p', scale=1.0, start=0.0)
+    eff = {'moisture_cohesion': {'levels': [0.1], 'delta': np.array([[d], [-d]])}}
+    table = dict(f0=np.zeros(2), thetas=[th], J=np.ones((2, 1)), sim_sd=np.zeros(2), R0=np.ones(2),
+                 Rp=np.ones(2), noise_corr=np.eye(2), effects=eff)
+    rows = [simulate_row('lift', o) for o in ('pile_height_mm', 'base_radius_mm')]
+    truth = {'replicates': {'lift': 1}, 'noise': {'pile_height_mm': 1.0, 'base_radius_mm': 1.0},
+             'stated_sd': {'pile_height_mm': 1.0, 'base_radius_mm': 1.0}}
+    return table, rows, truth
+
+
+def simulate_row(exp, obs):
+    from seeddem.gap.data import Obs
+    return Obs(exp, 'p', obs, {'wall_material': 'steel'}, float('nan'), float('nan'), float('nan'), 0)
+
+
+def test_noncentrality_is_the_compensated_signature_squared():
+    from seeddem.gap import detect
+    table, rows, truth = _rule_table(10.0)
+    se = detect.expected_se(rows, table, truth)
+    assert list(se) == [1.0, 1.0]                                       # one fill: the stated sd
+    lam = detect.noncentrality(table, se, 'moisture_cohesion', [0.01, 0.1])
+    assert lam == pytest.approx([2.0, 200.0])                           # 2 (100 s)^2
+    # a signature the baseline can mimic (both rows alike) adds nothing
+    table['effects']['moisture_cohesion']['delta'] = np.array([[10.0], [10.0]])
+    assert detect.noncentrality(table, se, 'moisture_cohesion', [0.1]) == pytest.approx([0.0], abs=1e-9)
+
+
+def test_rule_levels_smallest_detectable_and_high():
+    from seeddem.gap import detect
+    table, rows, truth = _rule_table(10.0)
+    r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
+    # lambda = 20000 s^2 >= 20.7 from s = 0.0322 (rounded up to 0.035); >= 60 from 0.0548 (-> 0.055)
+    assert r['detectable'] and r['low'] == pytest.approx(0.035) and r['high'] == pytest.approx(0.055)
+    assert r['lam_low'] == pytest.approx(20000 * 0.035 ** 2) and r['lam_low'] >= detect.LAMBDA_DETECT
+    # lambda 2 (10 s)^2 <= 18 over the range (max 0.3): not detectable with one fill; with 5 fills (se^2 =
+    # 1/5 of the noise sd^2) lambda max = 90: the hint names 5 fills
+    table, rows, truth = _rule_table(1.0)
+    r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
+    assert not r['detectable'] and r['lam_max'] == pytest.approx(18.0)
+    assert r['fills_needed'] == 5 and '5 lift fills' in r['hint']
+    # 0.18 N at most: not with 40 fills either
+    table, rows, truth = _rule_table(0.1)
+    r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
+    assert not r['detectable'] and r['fills_needed'] is None and 'not with up to 40' in r['hint']

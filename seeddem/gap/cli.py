@@ -3,6 +3,7 @@
     python -m seeddem.gap.cli diagnose DATA.json [--model tied|per_material] [--holdout lift] [--out DIR]
     python -m seeddem.gap.cli synth TRUTH.toml OUT.json
     python -m seeddem.gap.cli validate [--truth-dir designs/gap/truth] [--out results/gap-validate]
+    python -m seeddem.gap.cli levels TRUTH.toml [--out levels.md]   # the detectability rule's truth levels
     python -m seeddem.gap.cli physical-data        # rewrite the embedded physical data from paperdata
 
 Bad input: one line naming the field on stderr, exit status 2.
@@ -21,7 +22,7 @@ from ..errors import InputError
 from ..io import atomic_write_json, atomic_write_text
 from . import data as gdata
 from . import diagnose as D
-from . import report, synth
+from . import detect, report, synth
 from .effects import EFFECTS, MODELS
 from .simulate import DEFAULT_CACHE, Simulator
 
@@ -79,6 +80,7 @@ def cmd_validate(a):
         name, rows = gdata.parse(doc)          # the diagnosis sees only the data file's content
         res, rp = report.run(rows, name, T.get('model', 'tied'), sim, out / 'cases' / name, None, str(dpath))
         lab = truth_label(T)
+        rule = detect.rule_table(T, sim, effects=[lab])[lab] if lab in EFFECTS else None
         E = res['effects']
         order = res['ranking'][0] if res['ranking'] else None
         top = order if res['improves'] else None     # every delta chi2 < IMPROVES: the order is noise, no top
@@ -92,12 +94,20 @@ def cmd_validate(a):
                           folds=res['heldout']['folds'], folds_skipped=len(res['heldout']['skipped']),
                           wall_s=time.time() - tc,
                           rank_of_truth=(res['ranking'].index(lab) + 1) if lab in res['ranking'] else None,
-                          report=str(rp.relative_to(out))))
+                          report=str(rp.relative_to(out)),
+                          detectable=rule['detectable'] if rule else None,
+                          lam_truth=rule['lam_at'](cases_level(T)) if rule else None,
+                          rule_low=rule['low'] if rule else None, rule_high=rule['high'] if rule else None,
+                          lam_max=rule['lam_max'] if rule else None, detect_hint=rule['hint'] if rule else None))
         print('%-36s truth %-20s -> %s (top %s)' % (name, lab, res['verdict'],
                                                    top or 'none: no candidate improves the fit'), flush=True)
     wall = time.time() - t0
     write_validation(out, cases, sim, wall)
     return 0
+
+
+def cases_level(T):
+    return float(list(T.get('effects', {}).values())[0])
 
 
 def _f2(x):
@@ -108,8 +118,22 @@ def _pct(x):
     return '%.0f %%' % (100 * x) if x is not None and math.isfinite(x) else '—'
 
 
+def _okstr(ok):
+    return ok if isinstance(ok, str) else ('yes' if ok else '**no**')
+
+
+def _lam(c):
+    if c.get('detectable') is None:
+        return '—'
+    if not c['detectable']:
+        return '%.1f (%s; max %.1f)' % (c['lam_truth'], detect.NOT_DETECTABLE, c['lam_max'])
+    return '%.1f (%g / %g)' % (c['lam_truth'], c['rule_low'], c['rule_high'])
+
+
 def _ok(c):
     lab = c['truth']
+    if c.get('detectable') is False:
+        return 'not detectable'
     if lab == 'none':
         return not c['gap']
     if lab == 'out_of_library':
@@ -118,12 +142,16 @@ def _ok(c):
 
 
 def write_validation(out, cases, sim, wall):
-    inlib = [c for c in cases if c['truth'] in EFFECTS]
+    allin = [c for c in cases if c['truth'] in EFFECTS]
+    inlib = [c for c in allin if c.get('detectable', True)]          # the rule's detectable cases
+    undet = [c for c in allin if not c.get('detectable', True)]      # "not detectable on this design"
     first = [c for c in inlib if c['top_ranked'] == c['truth']]
     first_order = [c for c in inlib if c['first_in_order'] == c['truth']]
     conf_ok = [c for c in inlib if c['confident'] and c['verdict'] == 'explained by %s' % c['truth']]
-    med, n_med = D.median_shrink([(c['shrink'], c['gap']) for c in inlib])
-    n_gap = sum(1 for c in inlib if c['gap'])
+    below = [c for c in inlib if c.get('rule_low') is not None and c['truth_level'] is not None
+             and c['truth_level'] < c['rule_low'] - 1e-9]
+    med, n_med = D.median_shrink([(c['shrink'], c['gap']) for c in allin])
+    n_gap = sum(1 for c in allin if c['gap'])
     nulls = [c for c in cases if c['truth'] == 'none']
     ools = [c for c in cases if c['truth'] == 'out_of_library']
     # confusion matrix: truth x (verdict class)
@@ -136,12 +164,15 @@ def write_validation(out, cases, sim, wall):
             return c['best_attr'] if 'best_attr' in c else c['verdict'].split('explained by ')[1].split(',')[0]
         return 'none explains'
     truths = list(EFFECTS) + ['none', 'out_of_library']
+
+    def tclass(c):          # the truth's class: an effect the rule calls undetectable is a class of its own
+        return c['truth'] + (' (%s)' % detect.NOT_DETECTABLE if c.get('detectable') is False else '')
     M = {t: {k: 0 for k in cols} for t in truths}
     R = {t: {k: 0 for k in EFFECTS} for t in truths}
     for c in cases:
-        M.setdefault(c['truth'], {k: 0 for k in cols})[vclass(c)] += 1
+        M.setdefault(tclass(c), {k: 0 for k in cols})[vclass(c)] += 1
         if c['top_ranked']:
-            R.setdefault(c['truth'], {k: 0 for k in EFFECTS})[c['top_ranked']] += 1
+            R.setdefault(tclass(c), {k: 0 for k in EFFECTS})[c['top_ranked']] += 1
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(['truth \\ verdict'] + cols)
@@ -160,12 +191,20 @@ def write_validation(out, cases, sim, wall):
          'Truth files: `designs/gap/truth/*.toml` (the diagnosis reads only the generated data in `data/`). '
          'Fixed thresholds (seeddem/gap/diagnose.py); nothing tuned per case.', '',
          '## Acceptance figures', '',
-         '- withheld effect ranked first: **%d / %d** in-library cases (%.0f %%; target >= 80 %%)' % (
+         '- withheld effect ranked first: **%d / %d** in-library cases detectable on their design (%.0f %%; '
+         'target >= 80 %%; detectability rule: README, seeddem/gap/detect.py)' % (
              len(first), len(inlib), 100.0 * len(first) / max(1, len(inlib))) +
          ('; %d / %d first in the order alone, counting cases where no candidate improves the fit '
           '(every delta chi2 < %g)' % (len(first_order), len(inlib), D.IMPROVES) if len(first_order) != len(first)
           else ''),
          '- attributed with confidence to the right effect: %d / %d' % (len(conf_ok), len(inlib)),
+         '- %s (compensated lambda < %g over the whole range; not counted as misses): %s' % (
+             detect.NOT_DETECTABLE, detect.LAMBDA_DETECT, '; '.join(
+                 '%s (lambda max %.1f; %s; ranked first anyway: %s)' % (
+                     c['case'], c['lam_max'], c['detect_hint'], 'yes' if c['top_ranked'] == c['truth'] else 'no')
+                 for c in undet) or 'none'),
+         '- truth levels below the rule\'s level: %s' % (', '.join(
+             '%s (%g < %g)' % (c['case'], c['truth_level'], c['rule_low']) for c in below) or 'none'),
          '- null case(s): %s' % '; '.join('%s -> %s (chi2 %.1f / %d dof, p %.3g)' % (
              c['case'], c['verdict'], c['chi2'], c['dof'], c['p']) for c in nulls),
          '- out-of-library case(s): %s' % '; '.join('%s -> %s%s' % (
@@ -179,15 +218,15 @@ def write_validation(out, cases, sim, wall):
          'scratch; this call simulated %d new runs in %.0f s; suite wall time %.0f s' % (
              len(sim.asked), sim.cache_dir, cost, sim.simulated, sim.wall_s, wall), '',
          '## Cases', '',
-         '| case | truth (level) | verdict | top ranked | rank of truth | baseline chi2 / dof (p) | held-out gap before -> after (folds used / skipped) | shrink of the excess gap (raw) | ok |',
-         '|---|---|---|---|---|---|---|---|---|']
+         '| case | truth (level) | verdict | top ranked | rank of truth | baseline chi2 / dof (p) | held-out gap before -> after (folds used / skipped) | shrink of the excess gap (raw) | lambda at the truth level (rule low / high) | ok |',
+         '|---|---|---|---|---|---|---|---|---|---|']
     for c in cases:
-        L.append('| [%s](%s) | %s (%s) | %s | %s (%s) | %s | %.1f / %d (%.2g) | %s -> %s (%d / %d) | %s (%s) | %s |' % (
+        L.append('| [%s](%s) | %s (%s) | %s | %s (%s) | %s | %.1f / %d (%.2g) | %s -> %s (%d / %d) | %s (%s) | %s | %s |' % (
             c['case'], c['report'], c['truth'], c['truth_level'], c['verdict'],
             c['top_ranked'] or 'none improves the fit, first: %s' % c['first_in_order'],
             '%.3g' % c['top_level'] if c['top_level'] is not None else '—', c['rank_of_truth'] or '—',
             c['chi2'], c['dof'], c['p'], _f2(c['gap_before']), _f2(c['gap_after']), c['folds'], c['folds_skipped'],
-            _pct(c['shrink']), _pct(c['shrink_raw']), 'yes' if _ok(c) else '**no**'))
+            _pct(c['shrink']), _pct(c['shrink_raw']), _lam(c), _okstr(_ok(c))))
     L += ['', '## Confusion matrix (truth x verdict)', '', '| truth \\ verdict | ' + ' | '.join(cols) + ' |',
           '|---' * (len(cols) + 1) + '|']
     for t in M:
@@ -198,6 +237,7 @@ def write_validation(out, cases, sim, wall):
         L.append('| %s | ' % t + ' | '.join(str(R[t][k]) for k in EFFECTS) + ' |')
     atomic_write_text(out / 'summary.md', '\n'.join(L) + '\n')
     atomic_write_json(out / 'summary.json', report._clean({'cases': cases, 'ranked_first': len(first),
+                                            'not_detectable': [c['case'] for c in undet],
                                             'first_in_order': len(first_order), 'in_library': len(inlib),
                                             'median_shrink': med, 'median_shrink_cases': n_med,
                                             'in_library_with_gap': n_gap, 'simulations': len(sim.asked),
@@ -205,6 +245,31 @@ def write_validation(out, cases, sim, wall):
                                             'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s}))
     print('ranked first %d/%d, median shrink %.0f %% over %d case(s), %d simulations, wall %.0f s -> %s' % (
         len(first), len(inlib), 100 * med, n_med, len(sim.asked), wall, out / 'summary.md'))
+
+
+def cmd_levels(a):
+    """The detectability rule's truth levels on a measurement plan (a truth file; its effects are ignored)."""
+    T = synth.load_truth(a.plan)
+    sim = Simulator(a.cache, jobs=a.jobs)
+    R = detect.rule_table(T, sim)
+    L = ['# Detectability rule: truth levels on design `%s`%s' % (
+            T['design'], ' (%s)' % ', '.join(T['experiments']) if T.get('experiments') else ''), '',
+         'Measurement plan: `%s` (replicates %s). lambda: compensated non-centrality from the model side '
+         '(seeddem/gap/detect.py); low = the smallest level with lambda >= %g, high = the smallest with lambda '
+         '>= %g or the range maximum.' % (a.plan, T.get('replicates', {}), detect.LAMBDA_DETECT,
+                                           detect.LAMBDA_HIGH), '',
+         '| effect | range | low (lambda) | high (lambda) | lambda max | note |', '|---|---|---|---|---|---|']
+    for e, r in R.items():
+        ef = EFFECTS[e]
+        L.append('| %s | %s 0-%g | %s | %s | %.1f | %s |' % (
+            e, ef.param, ef.hi, '%g (%.1f)' % (r['low'], r['lam_low']) if r['detectable'] else '—',
+            '%g (%.1f)' % (r['high'], r['lam_high']) if r['detectable'] else '—', r['lam_max'],
+            r['hint'] if not r['detectable'] else ''))
+    text = '\n'.join(L) + '\n'
+    if a.out:
+        atomic_write_text(a.out, text)
+    print(text)
+    return 0
 
 
 def cmd_physical(a):
@@ -231,10 +296,13 @@ def main(argv=None):
     v = sub.add_parser('validate')
     v.add_argument('--truth-dir', default='designs/gap/truth')
     v.add_argument('--out', default='results/gap-validate')
+    lv = sub.add_parser('levels', help='the detectability rule\'s truth levels on a measurement plan')
+    lv.add_argument('plan', help='a truth file (its design, noise and replicates; its effects are ignored)')
+    lv.add_argument('--out')
     sub.add_parser('physical-data')
     a = ap.parse_args(argv)
     try:
-        return {'diagnose': cmd_diagnose, 'synth': cmd_synth, 'validate': cmd_validate,
+        return {'diagnose': cmd_diagnose, 'synth': cmd_synth, 'validate': cmd_validate, 'levels': cmd_levels,
                 'physical-data': cmd_physical}[a.cmd](a)
     except InputError as e:
         print(e, file=sys.stderr)
