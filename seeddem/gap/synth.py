@@ -51,7 +51,7 @@ from .effects import EFFECTS, EXPERIMENTS, MODELS
 from .simulate import TRUTH_SEED_BASE, Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
-              'stated_sd', 'description', 'experiments')
+              'stated_sd', 'description', 'experiments', 'level_source')
 DEFAULT_REPLICATES = {'incline': 1, 'drop': 1, 'lift': 1}
 
 
