@@ -458,11 +458,12 @@ def heldout(e0, Jsc, C, best, mask=None, k_full=None):
         gs = (lambda Wt, train: (lambda s: Wt @ g(s)[train]))(Wt, train)
         f = fit_with_effect(rt, Jt, idt['V'], k_full, gs, float(lv[0]), float(lv[-1]), disc)
         Xa = X
-        if disc is None:                   # a fitted continuous level: its uncertainty is in the prediction
-            lo, hi = float(lv[0]), float(lv[-1])
-            h = 1e-3 * (hi - lo)
-            a, b = max(lo, f['s'] - h), min(hi, f['s'] + h)
-            Xa = np.hstack([X, ((g(b) - g(a)) / (b - a))[:, None]])
+        lo, hi = float(lv[0]), float(lv[-1])
+        h = 1e-3 * (hi - lo)
+        if disc is None and lo + h < f['s'] < hi - h:
+            # a fitted continuous level inside its range: its uncertainty is in the prediction (at a bound the
+            # level is held there, an active constraint, and adds none: the prediction is the bound's)
+            Xa = np.hstack([X, ((g(f['s'] + h) - g(f['s'] - h)) / (2 * h))[:, None]])
         sd_a = np.sqrt(np.diag(prediction_residual_cov(C, held, train, Xa)))
         za[held] = (e0[held] - g(f['s'])[held] - Jsc[held] @ f['u']) / sd_a
     ok = ~np.isnan(zb) & ~np.isnan(za)
