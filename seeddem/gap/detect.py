@@ -118,7 +118,25 @@ def rule_levels(table, rows, truth, effect):
     return out
 
 
+#: experiments that might see an effect the design cannot (named in the report as suggestions: the rule has
+#: no model-side runs of them, so it cannot say whether they would reach LAMBDA_DETECT)
+SUGGEST = {
+    'rolling_resistance': 'the incline in random poses (pose = random: a seed that can roll meets mu_r) or a '
+                          'second lift speed',
+    'shape': 'the incline in random poses (pose = random: a rounder seed tips and rolls)',
+    'size_dispersion': 'more lift fills, or a size-sensitive observable (the mass poured, the pile volume)',
+    'moisture_cohesion': 'drops from more heights (bridges take a fixed energy: low drops lose more)',
+    'wall_friction': 'the lift or the incline on a second wall material (the wall part of the friction then '
+                     'separates from the seed-seed part)',
+}
+
+
 def fills_hint(table, rows, truth, effect, levels):
+    N, text = _fills_hint(table, rows, truth, effect, levels)
+    return N, text + ('; untested suggestion: %s' % SUGGEST[effect] if N is None and effect in SUGGEST else '')
+
+
+def _fills_hint(table, rows, truth, effect, levels):
     """The fewest lift fills per point (FILLS_TRIED, model side as it is) with which the effect would reach
     LAMBDA_DETECT somewhere in its range; (None, sentence) when none up to MAX_FILLS would."""
     if not any(EXPERIMENTS[r.experiment]['scene'] in NO_CRN_SCENES for r in rows):
