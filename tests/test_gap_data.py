@@ -97,5 +97,5 @@ def test_truth_files_validate(tmp_path):
     with pytest.raises(InputError):
         synth.load_truth(p)
     import glob
-    for f in glob.glob("designs/gap/truth/*.toml"):
+    for f in glob.glob("designs/gap/truth/*.toml") + glob.glob("designs/gap/truth_new/*.toml"):
         synth.load_truth(f)
