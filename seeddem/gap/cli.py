@@ -80,7 +80,8 @@ def cmd_validate(a):
         name, rows = gdata.parse(doc)          # the diagnosis sees only the data file's content
         res, rp = report.run(rows, name, T.get('model', 'tied'), sim, out / 'cases' / name, None, str(dpath))
         lab = truth_label(T)
-        rule = detect.rule_table(T, sim, effects=[lab])[lab] if lab in EFFECTS else None
+        # every effect of the library, as the diagnosis has them (its sigma takes the fewest probe fills)
+        rule = detect.rule_table(T, sim)[lab] if lab in EFFECTS else None
         E = res['effects']
         order = res['ranking'][0] if res['ranking'] else None
         top = order if res['improves'] else None     # every delta chi2 < IMPROVES: the order is noise, no top
