@@ -93,6 +93,7 @@ def cmd_validate(a):
                           gap_before=res['heldout']['gap_before'], gap_after=res['heldout']['gap_after'],
                           shrink=res['heldout']['shrink'], shrink_raw=res['heldout']['shrink_raw'],
                           folds=res['heldout']['folds'], folds_skipped=len(res['heldout']['skipped']),
+                          excess_before=res['heldout']['excess_before'],
                           wall_s=time.time() - tc,
                           rank_of_truth=(res['ranking'].index(lab) + 1) if lab in res['ranking'] else None,
                           report=str(rp.relative_to(out)),
@@ -153,6 +154,8 @@ def write_validation(out, cases, sim, wall):
              and c['truth_level'] < c['rule_low'] - 1e-9]
     med, n_med = D.median_shrink([(c['shrink'], c['gap']) for c in allin])
     n_gap = sum(1 for c in allin if c['gap'])
+    # for information only (not the acceptance figure): over the detectable cases with a held-out excess gap
+    med_x, n_x = D.median_shrink([(c['shrink'], (c['excess_before'] or 0) > 0) for c in inlib])
     nulls = [c for c in cases if c['truth'] == 'none']
     ools = [c for c in cases if c['truth'] == 'out_of_library']
     # confusion matrix: truth x (verdict class)
@@ -214,7 +217,10 @@ def write_validation(out, cases, sim, wall):
          '- median shrink of the excess held-out gap (studentised; sqrt(max(gap^2 - 1, 0))), over the in-library '
          'cases with a significant baseline gap: **%s** over %d case(s) (%d in-library cases have a significant '
          'gap; a case whose excess gap before is 0 or whose every fold is unidentifiable has no shrink) '
-         '(target >= 60 %%)' % ('%.0f %%' % (100 * med) if math.isfinite(med) else '—', n_med, n_gap),
+         '(target >= 60 %%); for information, over the detectable in-library cases with a held-out excess gap '
+         '> 0, significant or not: %s over %d case(s)' % (
+             '%.0f %%' % (100 * med) if math.isfinite(med) else '—', n_med, n_gap,
+             '%.0f %%' % (100 * med_x) if math.isfinite(med_x) else '—', n_x),
          '- cost: %d distinct simulations used (shared cache, %s), %.0f s of simulation wall time when run from '
          'scratch; this call simulated %d new runs in %.0f s; suite wall time %.0f s' % (
              len(sim.asked), sim.cache_dir, cost, sim.simulated, sim.wall_s, wall), '',
