@@ -235,16 +235,17 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
             '1' if a == b else '%.2f' % res['isolability'][tuple(sorted((a, b)))] for b in res['effects']) + ' |')
     L += ['', '## 4. Before / after on held-out conditions', '',
           ('Each observable is predicted from a recalibration on all the others (leave-one-out), once by the '
-           'baseline and once with the best effect; gap = rms of the held-out standardised residuals.'
+           'baseline and once with the best effect; gap = rms of the held-out studentised residuals.'
            if H['mode'] == 'leave-one-out' else
            'Calibrated on every experiment except %s, which are predicted (not used for the recalibration).'
            % ', '.join(res['holdout_experiments'])), '',
           'Each held-out residual is studentised: divided by its predictive sd (measurement and model noise of '
-          'the row, plus the uncertainty of the recalibrated prediction, the fitted level\'s included), so a '
-          'right model gives an rms near 1. A fold whose other rows cannot identify the recalibrated parameters '
-          '(they pin fewer baseline combinations than the whole data, or leave the effect < %g sigma after the '
-          'baseline) is skipped, before and after. Shrink is taken on the excess gap sqrt(max(gap^2 - 1, 0)): a '
-          'gap at the noise floor has nothing to shrink.' % D.DETECTABLE, '',
+          'the row, plus the uncertainty of the recalibrated prediction, a continuous level\'s included when it '
+          'is inside its range), so a right model gives an rms near 1. A fold whose other rows cannot identify '
+          'the recalibrated parameters (rank-deficient for the baseline combinations the whole data pin, or '
+          'blind to the effect once the baseline is fitted: nothing left of a continuous effect, < %g sigma of a '
+          'discrete one) is skipped, before and after. Shrink is taken on the excess gap sqrt(max(gap^2 - 1, '
+          '0)): a gap at the noise floor has nothing to shrink.' % D.DETECTABLE, '',
           'Overall gap over %d fold(s): **%s before, %s after**; excess gap %s -> %s: shrink %s (raw rms ratio: %s).'
           % (H['folds'], _fmt(H['gap_before']), _fmt(H['gap_after']), _fmt(H['excess_before']),
              _fmt(H['excess_after']), _pct(H['shrink']), _pct(H['shrink_raw'])), '']
