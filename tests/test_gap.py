@@ -188,8 +188,10 @@ def test_holdout_split_predicts_the_lift_from_single_seed_tests():
     res = report.analyse(rows, 'tied', sim, holdout_experiments=['lift'])
     H = res['heldout']
     assert H['mode'] == 'split'
-    assert all(math.isnan(z) for r, z in zip(res['rows'], H['z_before']) if r.experiment != 'lift')
-    assert H['gap_before'] > 2        # single-seed tests say nothing of rolling resistance
+    assert all(math.isnan(z) for r, z in zip(res['rows'], H['z_before_all']) if r.experiment != 'lift')
+    assert H['gap_before_all'] > 2    # single-seed tests say nothing of rolling resistance
+    # ... so its level cannot be recalibrated from them: the fold is skipped (with the reason), not scored
+    assert H['folds'] == 0 and len(H['skipped']) == 1 and 'not identifiable' in H['skipped'][0][1]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -199,7 +201,7 @@ class CachedFakeSimulator(FakeSimulator):
     """FakeSimulator with a run cache of CACHED extra model-side lift fills per setting (seeds 1..CACHED),
     like Simulator.replicates / replicate_groups; lifts with template `fail` fail, like a pile that never
     comes to rest."""
-    CACHED = 6
+    CACHED = 10
 
     def __init__(self, noise=1.0, fail=()):
         super().__init__(noise)
@@ -309,3 +311,123 @@ def test_failed_probe_is_unknown_not_zero():
     assert list(E['known']) == list(~lift) and E['dof_after'] == (~lift).sum() - res['ident']['pinned'] - 1
     assert np.all(E['d'][lift] == 0)
     assert res['ranking'][0] == 'moisture_cohesion', res['ranking']
+
+
+# ------------------------------------------------------------------------------------------------
+# the held-out metric (plan item P2): hand-computed numbers
+# ------------------------------------------------------------------------------------------------
+def test_excess_gap_and_its_shrink():
+    assert D.excess_gap(0.8) == 0.0 and D.excess_gap(1.0) == 0.0
+    assert D.excess_gap(math.sqrt(5.0)) == pytest.approx(2.0)           # sqrt(5 - 1)
+    # before sqrt(5) (excess 2), after sqrt(2) (excess 1): half the excess gap is gone
+    assert D.excess_shrink(math.sqrt(5.0), math.sqrt(2.0)) == pytest.approx(0.5)
+    assert D.excess_shrink(math.sqrt(5.0), 0.9) == pytest.approx(1.0)  # down to the noise floor
+    assert math.isnan(D.excess_shrink(0.9, 0.5))                          # nothing to shrink
+
+
+def test_median_shrink_only_over_cases_with_a_gap():
+    cases = [(0.9, True), (0.1, False), (0.5, True), (float('nan'), True), (0.7, True), (-3.0, False)]
+    med, n = D.median_shrink(cases)
+    assert n == 3 and med == pytest.approx(0.7)
+    assert D.median_shrink([(0.2, True), (0.6, True)]) == (pytest.approx(0.4), 2)
+    med, n = D.median_shrink([(0.5, False)])
+    assert n == 0 and math.isnan(med)
+
+
+def test_prediction_residual_variance_adds_the_fits_uncertainty():
+    # one parameter (a common offset), two training rows of variance 4 and one held-out row of variance 4:
+    # the fitted offset has variance 4/2, so the held-out residual has variance 4 + 2 = 6
+    C = 4.0 * np.eye(3)
+    X = np.ones((3, 1))
+    V = D.prediction_residual_cov(C, np.array([2]), np.array([0, 1]), X)
+    assert V[0, 0] == pytest.approx(6.0)
+    # no fitted parameter: just the row's own variance
+    assert D.prediction_residual_cov(C, np.array([2]), np.array([0, 1]), np.zeros((3, 0)))[0, 0] == 4.0
+    # the held-out row's noise shares 1 with each training row: 4 + 2 - 2 * (1/2)(1 + 1) = 4
+    C2 = C.copy()
+    C2[2, :2] = C2[:2, 2] = 1.0
+    assert D.prediction_residual_cov(C2, np.array([2]), np.array([0, 1]), X)[0, 0] == pytest.approx(4.0)
+
+
+def test_fold_without_what_pins_a_parameter_is_skipped():
+    # rows 0, 1 see parameter a, row 2 sees b only: holding out row 2 leaves b unidentified
+    Js = np.array([[1.0, 0.0], [2.0, 0.0], [0.0, 3.0]])
+    ok, why, _ = D.fold_identifiable(Js[:2], 2)
+    assert not ok and 'identify 1 of the 2' in why
+    assert D.fold_identifiable(Js[1:], 2)[0]
+    # an effect that only the baseline's own directions carry on the training rows: not identifiable
+    ok, why, _ = D.fold_identifiable(Js[1:], 2, d_t=np.array([1.0, 1.0]))
+    assert not ok and 'not identifiable' in why
+    # a discrete level needs >= DETECTABLE sigma left after the baseline; a continuous one only a nonzero part
+    Js3 = np.array([[1.0], [0.0], [0.0]])
+    assert not D.fold_identifiable(Js3, 1, d_t=np.array([0.0, 0.5, 0.0]), discrete=True)[0]
+    assert D.fold_identifiable(Js3, 1, d_t=np.array([0.0, 0.5, 0.0]), discrete=False)[0]
+
+
+def test_heldout_studentises_and_skips_unidentifiable_folds():
+    # rows 0, 1, 2 measure the same offset p (sigma 1 each), row 3 sees nothing of it. A residual of +3 in
+    # row 0: held out, the others predict 0 with variance 1 + 1/2, so z = 3 / sqrt(1.5); row 3 (J = 0) is
+    # predicted by the start point: z = its residual, 0
+    e0 = np.array([3.0, 0.0, 0.0, 0.0])
+    J = np.array([[1.0], [1.0], [1.0], [0.0]])
+    H = D.heldout(e0, J, np.eye(4), None)
+    assert H['z_before'][0] == pytest.approx(3.0 / math.sqrt(1.5))
+    assert H['z_before'][1] == pytest.approx(-1.5 / math.sqrt(1.5))       # offset (3 + 0) / 2 = 1.5
+    assert H['folds'] == 4 and not H['skipped']
+    # only row 0 sees the parameter: holding it out leaves nothing to fit it on
+    H = D.heldout(e0, np.array([[1.0], [0.0], [0.0], [0.0]]), np.eye(4), None)
+    assert H['folds'] == 3 and len(H['skipped']) == 1 and H['skipped'][0][0] == [0]
+    assert math.isnan(H['z_before'][0])
+
+
+# ------------------------------------------------------------------------------------------------
+# the detectability rule (plan item P5): hand-computed numbers
+# ------------------------------------------------------------------------------------------------
+def _rule_table(d):
+    """Two lift rows, one baseline parameter that moves both alike, an effect moving them apart by +-d per
+    0.1 of moisture_cohesion: the baseline absorbs nothing of it, lambda(s) = 2 (d s / 0.1)^2 / se^2."""
+    from types import SimpleNamespace
+    th = SimpleNamespace(name='p', scale=1.0, start=0.0)
+    eff = {'moisture_cohesion': {'levels': [0.1], 'delta': np.array([[d], [-d]])}}
+    table = dict(f0=np.zeros(2), thetas=[th], J=np.ones((2, 1)), sim_sd=np.zeros(2), R0=np.ones(2),
+                 Rp=np.ones(2), noise_corr=np.eye(2), effects=eff)
+    rows = [simulate_row('lift', o) for o in ('pile_height_mm', 'base_radius_mm')]
+    truth = {'replicates': {'lift': 1}, 'noise': {'pile_height_mm': 1.0, 'base_radius_mm': 1.0},
+             'stated_sd': {'pile_height_mm': 1.0, 'base_radius_mm': 1.0}}
+    return table, rows, truth
+
+
+def simulate_row(exp, obs):
+    from seeddem.gap.data import Obs
+    return Obs(exp, 'p', obs, {'wall_material': 'steel'}, float('nan'), float('nan'), float('nan'), 0)
+
+
+def test_noncentrality_is_the_compensated_signature_squared():
+    from seeddem.gap import detect
+    table, rows, truth = _rule_table(10.0)
+    se = detect.expected_se(rows, table, truth)
+    assert list(se) == [1.0, 1.0]                                       # one fill: the stated sd
+    lam = detect.noncentrality(table, se, 'moisture_cohesion', [0.01, 0.1])
+    assert lam == pytest.approx([2.0, 200.0])                           # 2 (100 s)^2
+    # a signature the baseline can mimic (both rows alike) adds nothing
+    table['effects']['moisture_cohesion']['delta'] = np.array([[10.0], [10.0]])
+    assert detect.noncentrality(table, se, 'moisture_cohesion', [0.1]) == pytest.approx([0.0], abs=1e-9)
+
+
+def test_rule_levels_smallest_detectable_and_high():
+    from seeddem.gap import detect
+    table, rows, truth = _rule_table(10.0)
+    r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
+    # lambda = 20000 s^2 >= 20.7 from s = 0.0322 (rounded up to 0.035); >= 60 from 0.0548 (-> 0.055)
+    assert r['detectable'] and r['low'] == pytest.approx(0.035) and r['high'] == pytest.approx(0.055)
+    assert r['lam_low'] == pytest.approx(20000 * 0.035 ** 2) and r['lam_low'] >= detect.LAMBDA_DETECT
+    # lambda 2 (10 s)^2 <= 18 over the range (max 0.3): not detectable with one fill; with 5 fills (se^2 =
+    # 1/5 of the noise sd^2) lambda max = 90: the hint names 5 fills
+    table, rows, truth = _rule_table(1.0)
+    r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
+    assert not r['detectable'] and r['lam_max'] == pytest.approx(18.0)
+    assert r['fills_needed'] == 5 and '5 lift fills' in r['hint']
+    # 0.18 N at most: not with 40 fills either
+    table, rows, truth = _rule_table(0.1)
+    r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
+    assert not r['detectable'] and r['fills_needed'] is None and 'not with up to 40' in r['hint']
