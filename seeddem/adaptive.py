@@ -296,6 +296,18 @@ def _progress_plot(path, R, target, tol):
     return save_png(fig, path)
 
 
+def _reach_sentence(n_region, reach, target, tol):
+    """Why no box point is in the region: the predicted means miss the band (out of reach of these factors), or
+    they span it but the surrogate is too uncertain for P >= 0.5 anywhere (more runs, not another box)."""
+    if n_region:
+        return ""
+    if reach["max_deg"] < target - tol or reach["min_deg"] > target + tol:
+        return (" **No point of the box is predicted in the band: the target is out of reach of these factors "
+                "at this tier** (widen the box or search other factors).")
+    return (" The predicted means span the band, but no point reaches P(mean in band) >= 0.5: the surrogate is "
+            "too uncertain there (more runs near the band would narrow it; the box is not the limit).")
+
+
 def _report(out, spec, R, model, history, best, val_rows, validated, target, tol, noise_sd, fidelity, budget, wall):
     from . import plots
     fs = spec.real_factors
@@ -395,8 +407,7 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
               "(`make gap`) names which.", "",
               f"Over the whole box the surrogate predicts mean angles from {reach['min_deg']:.2f} ± "
               f"{reach['min_sd_deg']:.2f}° to {reach['max_deg']:.2f} ± {reach['max_sd_deg']:.2f}°."
-              + (" **No point of the box is predicted in the band: the target is out of reach of these factors "
-                 "at this tier** (widen the box or search other factors)." if len(G) == 0 else ""),
+              + _reach_sentence(len(G), reach, target, tol),
               "", "## Surrogate", "",
               f"Linear trend + Gaussian-process deviation (length scale {surrogate.LENGTH_SCALE:g} coded, signal sd "
               f"{model['signal_sd']:.2f}°{' (estimated)' if model['signal_sd_estimated'] else ' (prior)'}); trend per "

@@ -139,3 +139,12 @@ def test_bad_budget_and_noise(tmp_path):
         adaptive.calibrate(tmp_path, "quick", budget=5, run_study_fn=FakeLiftSimulator(), log=None)
     with pytest.raises(InputError, match="noise_sd"):
         adaptive.calibrate(tmp_path, "quick", noise_sd=0, run_study_fn=FakeLiftSimulator(), log=None)
+
+
+def test_reach_sentence_tells_out_of_reach_from_uncertain():
+    from seeddem.adaptive import _reach_sentence
+    low = {"min_deg": 21.3, "max_deg": 23.1}
+    span = {"min_deg": 20.9, "max_deg": 28.0}
+    assert "out of reach" in _reach_sentence(0, low, 25.25, 0.49)
+    assert "too uncertain" in _reach_sentence(0, span, 25.25, 0.49)
+    assert _reach_sentence(5, span, 25.25, 0.49) == ""
