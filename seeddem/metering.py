@@ -89,11 +89,13 @@ def design_runs(study, fidelity, overrides=None):
 
 
 def replicate_means(points):
-    """[(x, y)] -> sorted [(x, mean y, n)] over the points sharing an x (the replicate fills of a setting)."""
+    """[(x, y)] -> sorted [(x, mean y, n, sd y)] over the points sharing an x (the replicate fills of a
+    setting); sd 0 for a single fill."""
     groups = {}
     for x, y in points:
         groups.setdefault(round(float(x), 9), []).append(float(y))
-    return [(x, float(np.mean(ys)), len(ys)) for x, ys in sorted(groups.items())]
+    return [(x, float(np.mean(ys)), len(ys), float(np.std(ys, ddof=1)) if len(ys) > 1 else 0.0)
+            for x, ys in sorted(groups.items())]
 
 
 def snapshot_png(result, path):
@@ -260,13 +262,9 @@ def rate_plot(out, runs, results, spec, fit=None):
     series = {}
     for k, (x, y) in groups.items():
         if len(set(x)) < len(x):              # replicate fills: each fill, then their means (sd bars) and the line
-            m = replicate_means(zip(x, y))
-            sd = [float(np.std([b for a, b in zip(x, y) if round(a, 9) == mx], ddof=1)) if n > 1 else 0.0
-                  for mx, _, n in m]
+            xm, ym, _, sd = zip(*replicate_means(zip(x, y)))
             series[f"{k}, each fill"] = (x, y, None)
-            series[f"{k}, mean ± sd of the fills"] = ([a for a, _, _ in m], [b for _, b, _ in m],
-                                                      stats.linear_fit([a for a, _, _ in m], [b for _, b, _ in m])
-                                                      if len(m) >= 2 else None, sd)
+            series[f"{k}, mean ± sd of the fills"] = (xm, ym, stats.linear_fit(xm, ym) if len(xm) >= 2 else None, sd)
         else:
             series[k] = (x, y, stats.linear_fit(x, y) if len(set(x)) >= 2 else None)
     for z in (16, 20):

@@ -29,8 +29,10 @@ def test_speed_sweep_runs_are_valid_scene_inputs():
 def test_replicate_means_and_line_lack_of_fit():
     from seeddem import stats
     pts = [(10.0, 1.0), (10.0, 1.2), (20.0, 2.0), (20.0, 2.2), (30.0, 3.1), (30.0, 2.9)]
-    assert metering.replicate_means(pts) == [(10.0, pytest.approx(1.1), 2), (20.0, pytest.approx(2.1), 2),
-                                             (30.0, pytest.approx(3.0), 2)]
+    sd = pytest.approx(0.1414, abs=1e-4)                       # each pair differs by 0.2: sd 0.2 / sqrt(2)
+    assert metering.replicate_means(pts) == [(10.0, pytest.approx(1.1), 2, sd), (20.0, pytest.approx(2.1), 2, sd),
+                                             (30.0, pytest.approx(3.0), 2, sd)]
+    assert metering.replicate_means([(5.0, 1.0)]) == [(5.0, 1.0, 1, 0.0)]
     lof = stats.line_lack_of_fit(*zip(*pts))
     # pure error: 3 pairs each (d/2)^2 * 2 = 0.02 -> 0.06 on 3 df; the means 1.1, 2.1, 3.0 leave a line residual
     assert lof["df_pe"] == 3 and lof["df_lof"] == 1 and lof["ss_pe"] == pytest.approx(0.06)
