@@ -48,6 +48,21 @@ def test_smoke_metering_counts_seeds_and_balances_exactly(smoke_meter):
 
 
 @requires_yade
+def test_smoke_brush_bristles_bound_the_wedge_force(smoke_meter):
+    # a seed wedged between the wheel and the brush enters the bristles at brush_yield_force, so the brush
+    # contact spring forces stay near it (a rigid strip reached 83-92 mN at this tier, 4x the 20 mN yield)
+    res = smoke_meter.result
+    fy = res["brush_yield_force_N"]
+    assert fy == res["params"]["brush_yield_force"] > 0
+    bf, bs = res["brush_force_window_N"], res["brush_spring_force_window_N"]
+    assert bf["n"] == bs["n"] > 0 and 0 < bs["median"] <= bs["p95"] <= bs["p99"] <= bs["max"]
+    assert bs["max"] < 1.5 * fy
+    assert isinstance(res["n_brush_passes"], int) and res["n_brush_passes"] == len(res["brush_passes"])
+    assert all(p[3] > fy for p in res["brush_passes"])            # each let through above the yield
+    assert 0 <= res["n_counted_after_brush_pass"] <= res["n_counted"]
+
+
+@requires_yade
 def test_smoke_metering_snapshot_is_written(smoke_meter):
     res = smoke_meter.result
     with open(res["snapshot_csv"]) as f:

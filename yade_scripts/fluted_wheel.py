@@ -12,7 +12,7 @@ seeds per groove, seeds left in the box and an integer mass balance (put in = st
 counted + lost) are reported. Seeds leaving the domain any other way are erased and counted as lost.
 Run: yade -n -x fluted_wheel.py params.json
 """
-import sys, os, math, time, json
+import sys, os, math, time, json, array
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
 from sceneio import read_params, write_result, fail, progress
 P = read_params('fluted_wheel')
@@ -94,6 +94,29 @@ else:
         part_ids[part] = O.bodies.append(fac)
 wheel_ids = list(part_ids['wheel'])
 
+# --- the brush's bristles part under a wedged seed. The brush facets carry collision bit 2 and the seeds
+# bits 1|2; a seed that touches the wheel and whose spring force on the brush exceeds brush_yield_force is
+# in the bristles until all its spheres are clear of the strip again: it loses bit 2 (no new brush pairs)
+# and its brush contacts are made forceless at every step (the collider keeps a pair whose bounds still
+# overlap, so an erased contact comes back, with a fresh stiffness when it touches again). The spring part
+# of the force, not the dashpot's, so that a seed hitting the strip fast is not taken for a wedged one. Without this, a seed
+# wedged between a groove edge and the strip is squeezed by the kinematic wheel until it is thrown out or
+# through a wall. Only wedged seeds: a falling seed's impact force on the strip grows with the contact
+# stiffness (F = v sqrt(k m)), so an impact criterion would differ between the tiers; a wedge's force grows
+# until the bristles part, at any stiffness.
+BRUSH_BIT, SEED_BITS = 2, 3
+brush_ids = set(part_ids['brush'])
+wheel_set = set(wheel_ids)
+for i in brush_ids:
+    O.bodies[i].groupMask = BRUSH_BIT
+BRUSH_QUAD = np.array(L['brush'])          # (x, z) corners of the strip's cross-section
+passing = {}          # clump id -> time it entered the bristles
+passes = []           # [t, x, z, force] of every seed let through
+passed_ids = set()
+brush_forces = array.array('d')   # every brush contact force at every check in the measuring window
+brush_springs = array.array('d')  # and its spring part
+window = [math.inf, math.inf]     # (t0, t1) once the wheel turns
+
 # --- seed factory: free lattice sites in the box above the wheel top, at least one seed reach from
 # every box boundary; a site is free when no seed centre is within one lattice pitch.
 sph = T['_spheres']
@@ -138,7 +161,9 @@ live = set()          # clump ids in the domain
 n_inserted = [0]
 n_refills = [0]
 events = []           # counted seeds: [t, mass, x]
-lost = []             # [t, reason, x, y, z]
+lost = []             # [t, reason, x, y, z, x, y, z at the check before, through the bristles?]
+last_seen = {}        # clump id -> (x, y, z) at the previous check
+n_counted_after_pass = [0]
 flags = {}
 m_seed = [None]
 
@@ -175,6 +200,8 @@ def factory(force=False):
         cid = seedclumps.add_seed(T, Vector3(*p), seedclumps.random_orientation(rng), C.seed_mat,
                                   density=P['density_seed'])
         C.prepare_clump(cid)
+        for m in O.bodies[cid].shape.members.keys():
+            O.bodies[m].groupMask = SEED_BITS
         O.bodies[cid].state.vel = Vector3(0, 0, -0.3)
         live.add(cid)
         if m_seed[0] is None:
@@ -182,6 +209,73 @@ def factory(force=False):
     n_inserted[0] += len(free)
     n_refills[0] += 1
     return len(free)
+
+
+def _members(cid):
+    return list(O.bodies[cid].shape.members.keys())
+
+
+def _clear_of_brush(cid, margin=2e-4):
+    """True when every sphere of the seed is outside the strip's cross-section by its radius + margin."""
+    ms = [O.bodies[m] for m in _members(cid)]
+    xz = np.array([[b.state.pos[0], b.state.pos[2]] for b in ms])
+    r = np.array([b.shape.radius for b in ms])
+    q0, q1 = BRUSH_QUAD, np.roll(BRUSH_QUAD, -1, axis=0)
+    cross = [(b[0] - a[0]) * (xz[:, 1] - a[1]) - (b[1] - a[1]) * (xz[:, 0] - a[0]) for a, b in zip(q0, q1)]
+    inside = np.all(np.array(cross) >= 0, axis=0) | np.all(np.array(cross) <= 0, axis=0)
+    d = np.min([_seg_dist(xz, a, b) for a, b in zip(q0, q1)], axis=0)
+    return bool(np.all(~inside & (d > r + margin)))
+
+
+def _touches_wheel(cid):
+    for m in _members(cid):
+        for i in O.interactions.withBody(m):
+            if i.isReal and (i.id2 if i.id1 == m else i.id1) in wheel_set:
+                return True
+    return False
+
+
+def brush_check():
+    """Record the brush contact forces; let seeds pressed harder than brush_yield_force into the bristles;
+    give the brush back to seeds that are clear of it."""
+    t, fy = O.time, P['brush_yield_force']
+    wedged = {}
+    for fid in brush_ids:
+        for i in O.interactions.withBody(fid):
+            if not i.isReal:
+                continue
+            f = C.spring_force(i)
+            if window[0] <= t < window[1]:
+                brush_forces.append(i.phys.normalForce.norm())
+                brush_springs.append(f)
+            if fy > 0 and f > fy:
+                cid = O.bodies[i.id2 if i.id1 == fid else i.id1].clumpId
+                if cid in live and cid not in passing and (cid in wedged or _touches_wheel(cid)):
+                    wedged[cid] = max(f, wedged.get(cid, 0.0))
+    for cid, f in wedged.items():
+        for m in _members(cid):
+            O.bodies[m].groupMask = SEED_BITS & ~BRUSH_BIT
+        p = O.bodies[cid].state.pos
+        passing[cid] = t
+        passed_ids.add(cid)
+        passes.append([t, p[0], p[2], f])
+    for cid in list(passing):
+        if cid not in live:
+            del passing[cid]
+        elif _clear_of_brush(cid):
+            for m in _members(cid):
+                O.bodies[m].groupMask = SEED_BITS
+            del passing[cid]
+    in_bristles()
+
+
+def in_bristles():
+    """Every step: the brush contacts of the seeds in the bristles are forceless."""
+    for cid in passing:
+        for m in _members(cid):
+            for i in O.interactions.withBody(m):
+                if i.isReal and (i.id2 if i.id1 == m else i.id1) in brush_ids:
+                    C.disable_contact(i)
 
 
 X_LO, X_HI = L['left_x'] - 0.003, L['x_max'] + 0.003
@@ -207,15 +301,19 @@ def count():
         if z < ZMON:
             events.append([t, s.mass, x])
             out.append(c)
+            n_counted_after_pass[0] += c in passed_ids
         elif z > Z_TOP or (z > 0 and (x < X_LO or x > X_HI)) or (z > L['outlet_z'] and abs(y) > YH + 1e-3):
-            lost.append([t, 'left the domain', x, y, z])
+            lost.append([t, 'left the domain', x, y, z] + list(last_seen.get(c, (None,) * 3)) + [c in passed_ids])
             out.append(c)
+        else:
+            last_seen[c] = (x, y, z)
     for c in out:
         live.discard(c)
+        last_seen.pop(c, None)
         O.bodies.erase(c, True)
     flags['vmax'] = vmax
     if vmax > P['explode_speed']:
-        flags['explosion'] = 'a seed reached %.2f m/s at t=%.4f s at (%.1f, %.1f, %.1f) mm; time step too large?' % (
+        flags['explosion'] = 'a seed reached %.2f m/s at t=%.4f s at (%.1f, %.1f, %.1f) mm (a wedged seed, or a time step too large)' % (
             vmax, t, 1e3 * where[0], 1e3 * where[1], 1e3 * where[2])
 
 
@@ -226,9 +324,12 @@ rot = RotationEngine(ids=wheel_ids, rotationAxis=(0, 1, 0), angularVelocity=omeg
                      zeroPoint=(0, 0, 0), label='wheelRot', dead=True)
 count_every = max(1, int(round(P['count_interval'] / O.dt)))
 factory_every = max(1, int(round(P['factory_interval'] / O.dt)))
+brush_every = max(1, int(round(P['brush_check_interval'] / O.dt)))
 O.engines = C.engines(kinematic=[rot], extra=[
     PyRunner(command='count()', iterPeriod=count_every, label='counter'),
-    PyRunner(command='factory()', iterPeriod=factory_every, label='factoryRunner')],
+    PyRunner(command='factory()', iterPeriod=factory_every, label='factoryRunner'),
+    PyRunner(command='brush_check()', iterPeriod=brush_every, label='brushRunner'),
+    PyRunner(command='in_bristles()', iterPeriod=1, label='bristleRunner')],
     gravity=(0, 0, -9.81))
 if P['vtk_dir']:
     from yade import VTKRecorder
@@ -281,6 +382,7 @@ t_start = O.time
 period = 60.0 / P['wheel_speed_rpm']
 t0 = t_start + P['startup_revs'] * period
 t1 = t0 + P['measure_revs'] * period
+window[:] = [t0, t1]
 rot.dead = False
 snapshot_path = os.path.splitext(P['output'])[0] + '_snapshot.csv'
 snap_done = not P['snapshot']
@@ -330,6 +432,15 @@ n_gp = int(math.floor(window_s / groove_period + 1e-9))
 gsubs = sub_rates(n_gp, groove_period) if n_gp >= 2 else np.array([])
 halves = sub_rates(2, window_s / 2)
 n_window = int(np.count_nonzero(win))
+
+
+def force_stats(a):
+    a = np.frombuffer(a, dtype=float) if len(a) else np.zeros(0)
+    return ({'n': int(len(a)), 'median': float(np.median(a)), 'p95': float(np.percentile(a, 95)),
+             'p99': float(np.percentile(a, 99)), 'max': float(a.max())} if len(a) else None)
+
+
+pa = np.array(passes, float).reshape(-1, 4)
 grooves_passed = P['measure_revs'] * D['groove_count']
 after_start = tt[tt >= t_start]
 n_in_device = sum(1 for b in O.bodies if b is not None and b.isClump)
@@ -376,6 +487,12 @@ res = {
     'steps_per_s': steps_run / max(1e-9, wall_run),
     'cpu_time_s': time.process_time(),
     'contact_law': C.describe(), 'brush_model': brush_note,
+    'brush_yield_force_N': P['brush_yield_force'],   # 0: rigid strip
+    'n_brush_passes': int(len(pa)), 'n_brush_passes_window': int(np.count_nonzero((pa[:, 0] >= t0) & (pa[:, 0] < t1))),
+    'n_counted_after_brush_pass': int(n_counted_after_pass[0]),
+    'brush_passes': pa[:50].tolist(),
+    'brush_force_window_N': force_stats(brush_forces),          # contact force, spring + dashpot
+    'brush_spring_force_window_N': force_stats(brush_springs),  # its spring part (the yield criterion)
 }
 if P['snapshot'] and snap_done and os.path.exists(snapshot_path):
     res['snapshot_csv'] = snapshot_path

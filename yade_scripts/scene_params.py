@@ -184,6 +184,10 @@ FLUTED_WHEEL = {
     'brush_stiffness': Param(0.2, 0, 1, lo_open=True,
                              doc='linear law: brush contact stiffness (kn, ks) as a fraction of kn/ks_seed_wall '
                                  '(the bristles bend; the brush table entry is soft for hertz_mindlin too)'),
+    'brush_yield_force': Param(0.02, 0, 10, unit='N',
+                               doc='bristles part: a seed touching the wheel and pressed on the brush harder than '
+                                   'this passes through it (0: a rigid strip that never lets a seed through)'),
+    'brush_check_interval': Param(2e-4, 0, 0.01, lo_open=True, unit='s', doc='brush forces checked this often'),
     'brush_length': Param(0.012, 0.001, 0.2, unit='m', doc='radial length of the brush strip'),
     'brush_thickness': Param(0.004, 0.0005, 0.05, unit='m', doc='thickness of the brush strip'),
     'outlet_gap': Param(0.010, 0.001, 0.2, unit='m', doc='outlet casing clearance beside the wheel'),
