@@ -496,26 +496,6 @@ class ContactLaw:
                 self._linear_material_defaults()
         self._binfo.pop(cid, None)
 
-    def disable_contact(self, i):
-        """Make one real interaction forceless and mark it as set up, so that the per-contact runner
-        leaves it so (the brush lets a wedged seed into its bristles: fluted_wheel.py)."""
-        from yade import Vector3
-        p = i.phys
-        if self.law == 'hertz_mindlin':
-            p.kno = p.kso = p.betan = p.betas = p.maxBendPl = p.kr = 0.0
-            p.ktw = _FLAG
-        else:
-            p.kn = p.ks = p.cn = p.cs = 0.0
-            p.mRtype = _LIN_FLAG
-        p.normalForce = Vector3(0, 0, 0)
-        p.shearForce = Vector3(0, 0, 0)
-
-    def spring_force(self, i):
-        """The elastic part of a contact's normal force (N): ViscEl's kn * overlap for the linear law, without
-        the dashpot, which dominates at impact; the whole normal force for hertz_mindlin."""
-        p = i.phys
-        return p.Fn if self.law == 'linear' else p.normalForce.norm()
-
     def _info(self, bid):
         """(material id, sphere radius or 0, dynamic body id or -1, body mass) of a body, cached."""
         inf = self._binfo.get(bid)

@@ -12,7 +12,7 @@ seeds per groove, seeds left in the box and an integer mass balance (put in = st
 counted + lost) are reported. Seeds leaving the domain any other way are erased and counted as lost.
 Run: yade -n -x fluted_wheel.py params.json
 """
-import sys, os, math, time, json, array
+import sys, os, math, time, json
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
 from sceneio import read_params, write_result, fail, progress
 P = read_params('fluted_wheel')
@@ -20,6 +20,7 @@ P = read_params('fluted_wheel')
 import numpy as np
 from yade import O, Vector3, utils, RotationEngine, PyRunner, Sphere
 import contact_laws, seedclumps, fluted_device as FD
+from bristles import Bristles, segment_distance
 
 T_CPU0 = time.process_time()
 rng = np.random.default_rng(P['seed'])
@@ -94,40 +95,15 @@ else:
         part_ids[part] = O.bodies.append(fac)
 wheel_ids = list(part_ids['wheel'])
 
-# --- the brush's bristles part under a wedged seed. The brush facets carry collision bit 2 and the seeds
-# bits 1|2; a seed that touches the wheel and whose spring force on the brush exceeds brush_yield_force is
-# in the bristles until all its spheres are clear of the strip again: it loses bit 2 (no new brush pairs)
-# and its brush contacts are made forceless at every step (the collider keeps a pair whose bounds still
-# overlap, so an erased contact comes back, with a fresh stiffness when it touches again). The spring part
-# of the force, not the dashpot's, so that a seed hitting the strip fast is not taken for a wedged one. Without this, a seed
-# wedged between a groove edge and the strip is squeezed by the kinematic wheel until it is thrown out or
-# through a wall. Only wedged seeds: a falling seed's impact force on the strip grows with the contact
-# stiffness (F = v sqrt(k m)), so an impact criterion would differ between the tiers; a wedge's force grows
-# until the bristles part, at any stiffness.
-BRUSH_BIT, SEED_BITS = 2, 3
-brush_ids = set(part_ids['brush'])
-wheel_set = set(wheel_ids)
-for i in brush_ids:
-    O.bodies[i].groupMask = BRUSH_BIT
-BRUSH_QUAD = np.array(L['brush'])          # (x, z) corners of the strip's cross-section
-passing = {}          # clump id -> time it entered the bristles
-passes = []           # [t, x, z, force] of every seed let through
-passed_ids = set()
-brush_forces = array.array('d')   # every brush contact force at every check in the measuring window
-brush_springs = array.array('d')  # and its spring part
-window = [math.inf, math.inf]     # (t0, t1) once the wheel turns
+# --- the brush's bristles part under a wedged seed (bristles.py; brush_yield_force 0: a rigid strip)
+bristles = Bristles(P['law'], part_ids['brush'], wheel_ids, L['brush'], P['brush_yield_force'])
+window = [math.inf, math.inf]     # (t0, t1) of the measuring window once the wheel turns
 
 # --- seed factory: free lattice sites in the box above the wheel top, at least one seed reach from
 # every box boundary; a site is free when no seed centre is within one lattice pitch.
 sph = T['_spheres']
 reach = float(np.max(np.linalg.norm(sph[:, :3], axis=1) + sph[:, 3]))
 pitch = 2 * reach * 1.05
-
-
-def _seg_dist(p, a, b):
-    ab = b - a
-    t = np.clip(((p - a) @ ab) / (ab @ ab), 0, 1)
-    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
 def in_box(xz):
@@ -151,7 +127,7 @@ gz = np.arange(R + reach * 1.05, L['box_top_z'] - reach + 1e-12, pitch)
 sites = np.array([(x, y, z) for z in gz for x in gx for y in gy])
 if len(sites):
     xz = sites[:, [0, 2]]
-    dmin = np.min([_seg_dist(xz, BOX[i], BOX[(i + 1) % len(BOX)]) for i in range(len(BOX))], axis=0)
+    dmin = np.min([segment_distance(xz, BOX[i], BOX[(i + 1) % len(BOX)]) for i in range(len(BOX))], axis=0)
     sites = sites[in_box(xz) & (dmin > reach * 1.02)]
 if len(sites) == 0:
     fail(P, 'geometry: no room for a seed factory site in the box (box_height %.4g m, reach %.4g m)'
@@ -200,8 +176,7 @@ def factory(force=False):
         cid = seedclumps.add_seed(T, Vector3(*p), seedclumps.random_orientation(rng), C.seed_mat,
                                   density=P['density_seed'])
         C.prepare_clump(cid)
-        for m in O.bodies[cid].shape.members.keys():
-            O.bodies[m].groupMask = SEED_BITS
+        bristles.mark_seed(cid)
         O.bodies[cid].state.vel = Vector3(0, 0, -0.3)
         live.add(cid)
         if m_seed[0] is None:
@@ -209,73 +184,6 @@ def factory(force=False):
     n_inserted[0] += len(free)
     n_refills[0] += 1
     return len(free)
-
-
-def _members(cid):
-    return list(O.bodies[cid].shape.members.keys())
-
-
-def _clear_of_brush(cid, margin=2e-4):
-    """True when every sphere of the seed is outside the strip's cross-section by its radius + margin."""
-    ms = [O.bodies[m] for m in _members(cid)]
-    xz = np.array([[b.state.pos[0], b.state.pos[2]] for b in ms])
-    r = np.array([b.shape.radius for b in ms])
-    q0, q1 = BRUSH_QUAD, np.roll(BRUSH_QUAD, -1, axis=0)
-    cross = [(b[0] - a[0]) * (xz[:, 1] - a[1]) - (b[1] - a[1]) * (xz[:, 0] - a[0]) for a, b in zip(q0, q1)]
-    inside = np.all(np.array(cross) >= 0, axis=0) | np.all(np.array(cross) <= 0, axis=0)
-    d = np.min([_seg_dist(xz, a, b) for a, b in zip(q0, q1)], axis=0)
-    return bool(np.all(~inside & (d > r + margin)))
-
-
-def _touches_wheel(cid):
-    for m in _members(cid):
-        for i in O.interactions.withBody(m):
-            if i.isReal and (i.id2 if i.id1 == m else i.id1) in wheel_set:
-                return True
-    return False
-
-
-def brush_check():
-    """Record the brush contact forces; let seeds pressed harder than brush_yield_force into the bristles;
-    give the brush back to seeds that are clear of it."""
-    t, fy = O.time, P['brush_yield_force']
-    wedged = {}
-    for fid in brush_ids:
-        for i in O.interactions.withBody(fid):
-            if not i.isReal:
-                continue
-            f = C.spring_force(i)
-            if window[0] <= t < window[1]:
-                brush_forces.append(i.phys.normalForce.norm())
-                brush_springs.append(f)
-            if fy > 0 and f > fy:
-                cid = O.bodies[i.id2 if i.id1 == fid else i.id1].clumpId
-                if cid in live and cid not in passing and (cid in wedged or _touches_wheel(cid)):
-                    wedged[cid] = max(f, wedged.get(cid, 0.0))
-    for cid, f in wedged.items():
-        for m in _members(cid):
-            O.bodies[m].groupMask = SEED_BITS & ~BRUSH_BIT
-        p = O.bodies[cid].state.pos
-        passing[cid] = t
-        passed_ids.add(cid)
-        passes.append([t, p[0], p[2], f])
-    for cid in list(passing):
-        if cid not in live:
-            del passing[cid]
-        elif _clear_of_brush(cid):
-            for m in _members(cid):
-                O.bodies[m].groupMask = SEED_BITS
-            del passing[cid]
-    in_bristles()
-
-
-def in_bristles():
-    """Every step: the brush contacts of the seeds in the bristles are forceless."""
-    for cid in passing:
-        for m in _members(cid):
-            for i in O.interactions.withBody(m):
-                if i.isReal and (i.id2 if i.id1 == m else i.id1) in brush_ids:
-                    C.disable_contact(i)
 
 
 X_LO, X_HI = L['left_x'] - 0.003, L['x_max'] + 0.003
@@ -301,9 +209,9 @@ def count():
         if z < ZMON:
             events.append([t, s.mass, x])
             out.append(c)
-            n_counted_after_pass[0] += c in passed_ids
+            n_counted_after_pass[0] += c in bristles.passed
         elif z > Z_TOP or (z > 0 and (x < X_LO or x > X_HI)) or (z > L['outlet_z'] and abs(y) > YH + 1e-3):
-            lost.append([t, 'left the domain', x, y, z] + list(last_seen.get(c, (None,) * 3)) + [c in passed_ids])
+            lost.append([t, 'left the domain', x, y, z] + list(last_seen.get(c, (None,) * 3)) + [c in bristles.passed])
             out.append(c)
         else:
             last_seen[c] = (x, y, z)
@@ -328,8 +236,9 @@ brush_every = max(1, int(round(P['brush_check_interval'] / O.dt)))
 O.engines = C.engines(kinematic=[rot], extra=[
     PyRunner(command='count()', iterPeriod=count_every, label='counter'),
     PyRunner(command='factory()', iterPeriod=factory_every, label='factoryRunner'),
-    PyRunner(command='brush_check()', iterPeriod=brush_every, label='brushRunner'),
-    PyRunner(command='in_bristles()', iterPeriod=1, label='bristleRunner')],
+    PyRunner(command='bristles.check(O.time, live, window[0] <= O.time < window[1])', iterPeriod=brush_every,
+             label='brushRunner'),
+    PyRunner(command='bristles.hold()', iterPeriod=1, label='bristleRunner')],
     gravity=(0, 0, -9.81))
 if P['vtk_dir']:
     from yade import VTKRecorder
@@ -432,15 +341,6 @@ n_gp = int(math.floor(window_s / groove_period + 1e-9))
 gsubs = sub_rates(n_gp, groove_period) if n_gp >= 2 else np.array([])
 halves = sub_rates(2, window_s / 2)
 n_window = int(np.count_nonzero(win))
-
-
-def force_stats(a):
-    a = np.frombuffer(a, dtype=float) if len(a) else np.zeros(0)
-    return ({'n': int(len(a)), 'median': float(np.median(a)), 'p95': float(np.percentile(a, 95)),
-             'p99': float(np.percentile(a, 99)), 'max': float(a.max())} if len(a) else None)
-
-
-pa = np.array(passes, float).reshape(-1, 4)
 grooves_passed = P['measure_revs'] * D['groove_count']
 after_start = tt[tt >= t_start]
 n_in_device = sum(1 for b in O.bodies if b is not None and b.isClump)
@@ -487,13 +387,9 @@ res = {
     'steps_per_s': steps_run / max(1e-9, wall_run),
     'cpu_time_s': time.process_time(),
     'contact_law': C.describe(), 'brush_model': brush_note,
-    'brush_yield_force_N': P['brush_yield_force'],   # 0: rigid strip
-    'n_brush_passes': int(len(pa)), 'n_brush_passes_window': int(np.count_nonzero((pa[:, 0] >= t0) & (pa[:, 0] < t1))),
     'n_counted_after_brush_pass': int(n_counted_after_pass[0]),
-    'brush_passes': pa[:50].tolist(),
-    'brush_force_window_N': force_stats(brush_forces),          # contact force, spring + dashpot
-    'brush_spring_force_window_N': force_stats(brush_springs),  # its spring part (the yield criterion)
 }
+res.update(bristles.summary(t0, t1))
 if P['snapshot'] and snap_done and os.path.exists(snapshot_path):
     res['snapshot_csv'] = snapshot_path
     res['snapshot_wheel_angle_rad'] = snap_angle
