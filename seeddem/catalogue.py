@@ -350,6 +350,14 @@ class Catalogue:
                       (now, wall_time_s, str(workdir), str(Path(workdir) / "result.json"),
                        str(Path(workdir) / "yade.log"), note, key))
 
+    def made_by_other_run(self, key, result_path):
+        """True when the catalogue knows another run (another key: other parameters, code or YADE) that
+        writes ``result_path``: a result found there may be that run's, so it is not adopted for ``key``."""
+        with self.tx() as c:
+            row = c.execute("SELECT 1 FROM runs WHERE result_path=? AND key != ? LIMIT 1",
+                            (str(result_path), key)).fetchone()
+        return row is not None
+
     def requeue(self, key, note):
         with self.tx() as c:
             c.execute("UPDATE runs SET status='queued', note=? WHERE key=? AND status='done'", (note, key))

@@ -307,7 +307,9 @@ def _reuse(cat, r):
             (r.wd / "key.txt").write_text(r.legacy_key + "\n")
             return _result(r.wd, data)
         cat.requeue(r.key, "the done result is missing, unreadable or not usable here: run again")
-    hit = _cached(r.wd, r.legacy_key)
+    # key.txt hashes the parameters only: a result the catalogue knows as another run's (older scene code,
+    # another YADE) is stale for this key, so it is run again, not adopted
+    hit = None if cat.made_by_other_run(r.key, r.wd / "result.json") else _cached(r.wd, r.legacy_key)
     if hit is not None:
         cat.mark_done_adopted(r.key, r.wd, hit.wall_time_s,
                               "adopted: result made before the run catalogue (key.txt parameter hash)")

@@ -171,3 +171,9 @@ def test_a_done_run_is_reused_by_another_study_and_an_adopted_one_is_not(tmp_pat
     assert study.run_study("single_drop.py", runs_b, tmp_path / "s3", catalogue=db, log=None)["b"].ok
     other = study.run_study("single_drop.py", runs_b, tmp_path / "s4", catalogue=db, log=None)["b"]
     assert not other.ok and "cannot start" in other.reason
+    # after a scene change (a new code version, so a new key), the old run's result in the same place is
+    # stale: it is not adopted through its key.txt (which hashes the parameters only) but run again
+    (r.wd / "key.txt").write_text(r.legacy_key + "\n")          # as the runner leaves it
+    monkeypatch.setattr(C, "code_version", lambda script: "changed-scene-code")
+    again = study.run_study("single_drop.py", runs, tmp_path / "s1", catalogue=db, log=None)["a"]
+    assert not again.ok and "cannot start" in again.reason
