@@ -178,5 +178,6 @@ def rate_vs_speed_plot(path, series, target=None, target_x=None, xlabel="speed (
         ax.axvline(target_x, color="0.4", ls=":", lw=1, label=f"{target_x:.2f}")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
+    # beside the axes: inside, the legend of up to 10 series covered the points at the high speeds
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     return save_png(fig, path)
