@@ -50,7 +50,7 @@ def test_smoke_metering_counts_seeds_and_balances_exactly(smoke_meter):
 @requires_yade
 def test_smoke_brush_bristles_bound_the_wedge_force(smoke_meter):
     # a seed wedged between the wheel and the brush enters the bristles at brush_yield_force, so the brush
-    # contact spring forces stay near it (a rigid strip reached 83-92 mN at this tier, 4x the 20 mN yield)
+    # contact spring forces stay near it (with a rigid strip, smoke runs at 55.67 r/min reached 83-92 mN)
     res = smoke_meter.result
     fy = res["brush_yield_force_N"]
     assert fy == res["params"]["brush_yield_force"] > 0
