@@ -57,7 +57,8 @@ def test_smoke_brush_bristles_bound_the_wedge_force(smoke_meter):
     bf, bs = res["brush_force_window_N"], res["brush_spring_force_window_N"]
     assert bf["n"] == bs["n"] > 0 and 0 < bs["median"] <= bs["p95"] <= bs["p99"] <= bs["max"]
     assert bs["max"] < 1.5 * fy
-    assert isinstance(res["n_brush_passes"], int) and res["n_brush_passes"] == len(res["brush_passes"])
+    assert isinstance(res["n_brush_passes"], int)
+    assert len(res["brush_passes"]) == min(res["n_brush_passes"], 50)    # the first 50 are listed
     assert all(p[3] > fy for p in res["brush_passes"])            # each let through above the yield
     assert 0 <= res["n_counted_after_brush_pass"] <= res["n_counted"]
 

@@ -112,14 +112,6 @@ def cases_level(T):
     return float(list(T.get('effects', {}).values())[0])
 
 
-def _f2(x):
-    return '%.2f' % x if x is not None and math.isfinite(x) else '—'
-
-
-def _pct(x):
-    return '%.0f %%' % (100 * x) if x is not None and math.isfinite(x) else '—'
-
-
 def _okstr(ok):
     return ok if isinstance(ok, str) else ('yes' if ok else '**no**')
 
@@ -219,8 +211,7 @@ def write_validation(out, cases, sim, wall):
          'gap; a case whose excess gap before is 0 or whose every fold is unidentifiable has no shrink) '
          '(target >= 60 %%); for information, over the detectable in-library cases with a held-out excess gap '
          '> 0, significant or not: %s over %d case(s)' % (
-             '%.0f %%' % (100 * med) if math.isfinite(med) else '—', n_med, n_gap,
-             '%.0f %%' % (100 * med_x) if math.isfinite(med_x) else '—', n_x),
+             report.pct(med), n_med, n_gap, report.pct(med_x), n_x),
          '- cost: %d distinct simulations used (shared cache, %s), %.0f s of simulation wall time when run from '
          'scratch; this call simulated %d new runs in %.0f s; suite wall time %.0f s' % (
              len(sim.asked), sim.cache_dir, cost, sim.simulated, sim.wall_s, wall), '',
@@ -232,8 +223,9 @@ def write_validation(out, cases, sim, wall):
             c['case'], c['report'], c['truth'], c['truth_level'], c['verdict'],
             c['top_ranked'] or 'none improves the fit, first: %s' % c['first_in_order'],
             '%.3g' % c['top_level'] if c['top_level'] is not None else '—', c['rank_of_truth'] or '—',
-            c['chi2'], c['dof'], c['p'], _f2(c['gap_before']), _f2(c['gap_after']), c['folds'], c['folds_skipped'],
-            _pct(c['shrink']), _pct(c['shrink_raw']), _lam(c), _okstr(_ok(c))))
+            c['chi2'], c['dof'], c['p'], report.fmt(c['gap_before']), report.fmt(c['gap_after']), c['folds'],
+            c['folds_skipped'],
+            report.pct(c['shrink']), report.pct(c['shrink_raw']), _lam(c), _okstr(_ok(c))))
     L += ['', '## Confusion matrix (truth x verdict)', '', '| truth \\ verdict | ' + ' | '.join(cols) + ' |',
           '|---' * (len(cols) + 1) + '|']
     for t in M:
@@ -250,8 +242,8 @@ def write_validation(out, cases, sim, wall):
                                             'in_library_with_gap': n_gap, 'simulations': len(sim.asked),
                                             'simulation_cost_s': cost, 'wall_s': wall,
                                             'new_simulations': sim.simulated, 'new_simulation_s': sim.wall_s}))
-    print('ranked first %d/%d, median shrink %.0f %% over %d case(s), %d simulations, wall %.0f s -> %s' % (
-        len(first), len(inlib), 100 * med, n_med, len(sim.asked), wall, out / 'summary.md'))
+    print('ranked first %d/%d, median shrink %s over %d case(s), %d simulations, wall %.0f s -> %s' % (
+        len(first), len(inlib), report.pct(med), n_med, len(sim.asked), wall, out / 'summary.md'))
 
 
 def cmd_levels(a):

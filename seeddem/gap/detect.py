@@ -33,7 +33,7 @@ LAMBDA_HIGH = 60.0
 GRID = 241                      # levels searched over a continuous effect's range
 LEVEL_STEP = 0.005              # continuous levels are rounded UP to this step (lambda stays >= the threshold)
 MAX_FILLS = 40                  # the largest number of lift fills per point a hint proposes
-FILLS_TRIED = (5, 10, 20, 40)
+FILLS_TRIED = (5, 10, 20, MAX_FILLS)
 NOT_DETECTABLE = 'not detectable on this design'
 
 
@@ -141,14 +141,12 @@ def _fills_hint(table, rows, truth, effect, levels):
     LAMBDA_DETECT somewhere in its range; (None, sentence) when none up to MAX_FILLS would."""
     if not any(EXPERIMENTS[r.experiment]['scene'] in NO_CRN_SCENES for r in rows):
         return None, 'the design has no lift; more single-seed points or an experiment that sees it are needed'
-    for N in FILLS_TRIED:
+    for N in FILLS_TRIED:              # ends at MAX_FILLS: lam is then the largest plan's
         T = dict(truth, replicates=dict(truth.get('replicates', {}), lift=N))
         lam = noncentrality(table, expected_se(rows, table, T), effect, levels)
         if np.max(lam) >= LAMBDA_DETECT:
             return N, ('detectable with %d lift fills per point (lambda %.1f at %s = %g; model side as now)'
                        % (N, float(np.max(lam)), EFFECTS[effect].param, float(levels[int(np.argmax(lam))])))
-    lam = noncentrality(table, expected_se(rows, table, dict(truth, replicates=dict(
-        truth.get('replicates', {}), lift=MAX_FILLS))), effect, levels)
     return None, ('not with up to %d lift fills per point either (lambda %.1f at most: the model side\'s own '
                   'fill noise and what the baseline absorbs limit it); an experiment that sees it is needed'
                   % (MAX_FILLS, float(np.max(lam))))

@@ -38,13 +38,15 @@ def analyse(rows, model, sim, holdout_experiments=None, effects=None):
 
 
 # ----------------------------------------------------------------------------------------------------
-def _fmt(x, d=2):
+def fmt(x, d=2):
+    """x with d decimals; a dash for None or a non-finite value."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return '—'
     return ('%.' + str(d) + 'f') % x
 
 
-def _pct(x):
+def pct(x):
+    """A share as a whole percentage; a dash for None or a non-finite value."""
     return '%.0f %%' % (100 * x) if x is not None and math.isfinite(x) else '—'
 
 
@@ -87,7 +89,7 @@ def figures(res, out):
     ax.barh(range(len(rk)), dch, color=['#2980b9' if v > crit else '#bdc3c7' for v in dch])
     ax.axvline(crit, color='k', ls='--', lw=0.8, label='significance (%.3g)' % res['alpha_effect'])
     ax.set_yticks(range(len(rk)))
-    ax.set_yticklabels(['%s (level %s)' % (e, _fmt(res['effects'][e]['level'], 3)) for e in rk], fontsize=8)
+    ax.set_yticklabels(['%s (level %s)' % (e, fmt(res['effects'][e]['level'], 3)) for e in rk], fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel('chi2 reduction after recalibration with the effect (likelihood ratio)')
     ax.legend(fontsize=8)
@@ -108,7 +110,7 @@ def figures(res, out):
     ax.invert_yaxis()
     ax.set_xlabel('held-out studentised residual (%s; skipped folds blank)' % H['mode'])
     ax.legend(fontsize=8)
-    ax.set_title('Before / after on held-out conditions: excess-gap shrink %s' % _pct(H['shrink']))
+    ax.set_title('Before / after on held-out conditions: excess-gap shrink %s' % pct(H['shrink']))
     fig.tight_layout()
     figs['before_after'] = atomic_savefig(fig, out / 'before_after.png', dpi=110)
     plt.close(fig)
@@ -160,15 +162,15 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
         L += ['Best candidate: `%s` at %s = %s (delta chi2 %.1f, p %.2g; chi2 after %.1f on %d dof, p %.2g). '
               'Held-out gap (%s, rms studentised residual, %d fold(s), %d skipped): %s before, %s after: shrink of '
               'the excess gap %s.'
-              % (res['best'], EFFECTS[res['best']].param, _fmt(E['level'], 3), E['dchi2'], E['p_effect'], E['chi2'],
-                 E['dof_after'], E['p_after'], H['mode'], H['folds'], len(H['skipped']), _fmt(H['gap_before']),
-                 _fmt(H['gap_after']), _pct(H['shrink'])), '']
+              % (res['best'], EFFECTS[res['best']].param, fmt(E['level'], 3), E['dchi2'], E['p_effect'], E['chi2'],
+                 E['dof_after'], E['p_after'], H['mode'], H['folds'], len(H['skipped']), fmt(H['gap_before']),
+                 fmt(H['gap_after']), pct(H['shrink'])), '']
     L += ['## 1. Identifiability (before any calibration)', '',
           'Standardised Jacobian of the %d observables on the %d baseline parameters (unit: %s). '
           'A combination is pinned when its singular value is >= %g (one unit moves the fit by >= 1 sigma); '
           'unpinned combinations stay at their start values. Condition number of the pinned part: %s.'
           % (len(rows), len(res['names']), ', '.join('%s %g' % (t.name, t.scale) for t in res['table']['thetas']),
-             D.PIN_SV, _fmt(I['condition_pinned'], 1)), '',
+             D.PIN_SV, fmt(I['condition_pinned'], 1)), '',
           '| singular value | combination (weights) | pinned |', '|---|---|---|']
     for sv, comb in I['combos']:
         L.append('| %.3g | %s | %s |' % (sv, ' '.join('%+.2f·%s' % (w, k) for k, w in comb.items()) or '—',
@@ -207,7 +209,7 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
     for k, e in enumerate(res['ranking']):
         E = res['effects'][e]
         L.append('| %d | %s | %s = %s | %.2f | %.2g | %.2f | %.2f (%.2g) | %.0f %% | %.2f |' % (
-            k + 1, e, EFFECTS[e].param, _fmt(E['level'], 3), E['dchi2'], E['p_effect'], E['score'], E['chi2'],
+            k + 1, e, EFFECTS[e].param, fmt(E['level'], 3), E['dchi2'], E['p_effect'], E['score'], E['chi2'],
             E['p_after'], 100 * E['absorbed'], E['detectable']))
     for e, E in res['table']['effects'].items():
         if E.get('missing'):
@@ -247,8 +249,8 @@ def write_report(res, out, name, sim, t_wall, data_path=None):
           'discrete one) is skipped, before and after. Shrink is taken on the excess gap sqrt(max(gap^2 - 1, '
           '0)): a gap at the noise floor has nothing to shrink.' % D.DETECTABLE, '',
           'Overall gap over %d fold(s): **%s before, %s after**; excess gap %s -> %s: shrink %s (raw rms ratio: %s).'
-          % (H['folds'], _fmt(H['gap_before']), _fmt(H['gap_after']), _fmt(H['excess_before']),
-             _fmt(H['excess_after']), _pct(H['shrink']), _pct(H['shrink_raw'])), '']
+          % (H['folds'], fmt(H['gap_before']), fmt(H['gap_after']), fmt(H['excess_before']),
+             fmt(H['excess_after']), pct(H['shrink']), pct(H['shrink_raw'])), '']
     for held, why in H['skipped']:
         L.append('- fold %s skipped: %s.' % (', '.join(_label(rows[i]) for i in held), why))
     L += ['', '| observable | z before | z after |', '|---|---|---|']
