@@ -1,6 +1,6 @@
 """`make bench`: wall time, throughput and memory of the scenes at each tier (results/bench/).
 
-    python -m seeddem.bench [--scenes lift] [--tiers smoke,quick] [--repeats 3] [--threads 1,2]
+    python -m seeddem.bench [--scenes lift,metering] [--tiers smoke,quick] [--repeats 3] [--threads 1,2]
 
 Every run is fresh (a benchmark never reuses a cached result) and runs alone, one after the other: two
 YADE jobs on 2 cores slow each other down. Per (scene, tier, threads) the medians over the repeats of:
@@ -8,6 +8,10 @@ wall time, the YADE process's CPU time, time steps per second, clump-steps and s
 the share of wall time outside YADE's C++ engines (set-up, our PyRunner, checks, measurement, I/O) and
 peak memory; the 1-min load average at the end of each run says how busy the machine was. Writes
 results/bench/bench.json and bench.md (the table BENCHMARKS.md quotes). Repeats use seeds 1, 2, 3, ...
+
+Scenes: ``lift`` = the cylinder lift with paper 1's calibrated parameters (clumps = seeds poured);
+``metering`` = the fluted wheel at paper 2's operating point (r_w 3 mm, z_w 20, 47.85 r/min; clumps = seeds
+put in over the run, of which the box holds its load at any time, so clump-steps/s is an upper bound).
 """
 import argparse
 import json
@@ -21,12 +25,15 @@ from pathlib import Path
 from .errors import InputError
 from .io import atomic_write_json, atomic_write_text
 from .lift import PAPER1_CALIBRATED
+from .paperdata import P2_TARGET_SPEED_RPM
 from .runner import run_scene
 
 # scene name -> (script, parameters besides tier/seed/threads, how many clumps and spheres a run has)
 SCENES = {
     "lift": ("cylinder_lift.py", PAPER1_CALIBRATED,
              lambda r: (r.get("n_seeds_in", 0), r.get("n_seeds_in", 0) * r.get("n_spheres_per_seed", 0))),
+    "metering": ("fluted_wheel.py", {"groove_radius": 0.003, "groove_count": 20, "wheel_speed_rpm": P2_TARGET_SPEED_RPM},
+                 lambda r: (r.get("n_in", 0), r.get("n_in", 0) * r.get("n_spheres_per_seed", 0))),
 }
 TIERS = ("smoke", "quick", "paper")
 
@@ -123,7 +130,7 @@ def _csv_list(text, name, choices=None, kind=str):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--scenes", default="lift")
+    ap.add_argument("--scenes", default="lift,metering")
     ap.add_argument("--tiers", default="smoke,quick")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", default="1")

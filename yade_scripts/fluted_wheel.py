@@ -23,6 +23,7 @@ import contact_laws, seedclumps, fluted_device as FD
 from bristles import Bristles, segment_distance
 
 T_CPU0 = time.process_time()
+T_WALL0 = time.time()       # the share of wall time outside YADE's C++ engines is measured from here
 rng = np.random.default_rng(P['seed'])
 try:
     T = seedclumps.load_template(P['template'])
@@ -240,6 +241,7 @@ O.engines = C.engines(kinematic=[rot], extra=[
              label='brushRunner'),
     PyRunner(command='bristles.hold()', iterPeriod=1, label='bristleRunner')],
     gravity=(0, 0, -9.81))
+O.timingEnabled = True      # per-engine exec times (the benchmark's outside-engine share)
 if P['vtk_dir']:
     from yade import VTKRecorder
     os.makedirs(P['vtk_dir'], exist_ok=True)
@@ -390,6 +392,19 @@ res = {
     'n_counted_after_brush_pass': int(n_counted_after_pass[0]),
 }
 res.update(bristles.summary(t0, t1))
+# the same definition as cylinder_lift.py: everything that is not YADE's C++ engines (set-up, our
+# PyRunners: counter, factory, bristles, per-contact law; the checks between O.run chunks; measurement)
+engine_s, python_engine_s = {}, 0.0
+for eng in O.engines:
+    name = eng.label or type(eng).__name__
+    engine_s[name] = engine_s.get(name, 0.0) + eng.execTime * 1e-9
+    if isinstance(eng, PyRunner):
+        python_engine_s += eng.execTime * 1e-9
+total_s = time.time() - T_WALL0
+cxx_s = sum(engine_s.values()) - python_engine_s
+res['timing'] = {'engines_s': engine_s, 'python_in_engines_s': python_engine_s, 'cxx_engines_s': cxx_s,
+                 'total_s': total_s, 'outside_engine_share': max(0.0, total_s - cxx_s) / max(1e-9, total_s),
+                 'python_share': None}
 if P['snapshot'] and snap_done and os.path.exists(snapshot_path):
     res['snapshot_csv'] = snapshot_path
     res['snapshot_wheel_angle_rad'] = snap_angle
