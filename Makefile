@@ -78,9 +78,13 @@ lift-trend: setup
 
 # Benchmark (issue 3/8): fresh runs one after the other, medians; results/bench/bench.{json,md}
 #   SCENES=lift,metering TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2 (the defaults; run it with the machine idle)
+# (defaults as variables: a comma inside $(or ...) separates its arguments, so `$(or $(TIERS),smoke,quick)` gave smoke)
+SCENES ?= lift,metering
+TIERS ?= smoke,quick
+REPEATS ?= 3
+BENCH_THREADS ?= 1,2
 bench: setup
-	$(PY) -m seeddem.bench --scenes $(or $(SCENES),lift,metering) --tiers $(or $(TIERS),smoke,quick) \
-	  --repeats $(or $(REPEATS),3) --threads $(or $(BENCH_THREADS),1,2)
+	$(PY) -m seeddem.bench --scenes $(SCENES) --tiers $(TIERS) --repeats $(REPEATS) --threads $(BENCH_THREADS)
 
 # Paper 2's fluted-wheel metering (issue 5, seeddem/metering.py): results/metering-<study>/<tier>/ (make metering:
 # results/metering/<tier>/{l4,supplementary,speed}/). SOURCE=paper analyses paper 2's own tables; SET="name=value ..."
