@@ -63,8 +63,10 @@ pb steepest bbd optimize validate calibration: setup
 
 # Adaptive calibration (issue 8, seeddem/adaptive.py): a Gaussian-process surrogate picks each next run;
 # BUDGET = all simulations, validation included (default 8 = 1/4 of paper 1's 34); results/adaptive/
+# FACTORS=designs/adaptive_friction.toml (the search box); REPLICATES=N independent calibrations into OUT/rep01..
 adaptive: setup
 	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
+	  $(if $(FACTORS),--factors $(FACTORS)) $(if $(REPLICATES),--replicates $(REPLICATES)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
 
 # Fidelity against cost and the lift's scaling (issue 8, seeddem/fidelity_cost.py): one setting of the base

@@ -126,8 +126,9 @@ def _params(spec, coded, seed, name, fidelity, overrides):
 class _Runs:
     """The runs of one adaptive calibration, in order, with what the surrogate said before each."""
 
-    def __init__(self, out, spec, fidelity, jobs, timeout, overrides, log, run_study_fn=run_study):
+    def __init__(self, out, spec, fidelity, jobs, timeout, overrides, log, run_study_fn=run_study, seed_offset=0):
         self.out, self.spec, self.fidelity, self.jobs = Path(out), spec, fidelity, jobs
+        self.seed_offset = int(seed_offset)
         self.run_study = run_study_fn
         self.timeout, self.overrides, self.log = timeout, overrides, log
         self.rows = []          # dicts: name, phase, coded, seed, pred_mean, pred_sd, p_run, result fields
@@ -138,7 +139,7 @@ class _Runs:
         for coded, mu, sd, p in batch:
             i = len(self.rows) + len(rows) + 1
             name = f"{'val' if phase == 'validation' else self.spec.label_prefix}{i:02d}"
-            seed = SEED_BASE["validation" if phase == "validation" else "search"] + i - 1
+            seed = SEED_BASE["validation" if phase == "validation" else "search"] + i - 1 + self.seed_offset
             prm = _params(self.spec, coded, seed, name, self.fidelity, self.overrides)
             rows.append({"name": name, "phase": phase, "coded": np.asarray(coded, float), "seed": seed,
                          "pred_mean": mu, "pred_sd": sd, "p_run": p, "params": prm})
@@ -164,9 +165,10 @@ class _Runs:
 
 
 def calibrate(out=None, fidelity="smoke", budget=BUDGET, jobs=1, noise_sd=None, factors=FACTORS, overrides=None,
-              timeout=None, n_validation=N_VALIDATION, log=sys.stderr, run_study_fn=run_study):
+              timeout=None, n_validation=N_VALIDATION, log=sys.stderr, run_study_fn=run_study, seed_offset=0):
     """Run the adaptive calibration into ``out`` (default results/adaptive); returns its record.
-    ``run_study_fn``: what runs the scenes (``seeddem.study.run_study``; unit tests pass a test double)."""
+    ``run_study_fn``: what runs the scenes (``seeddem.study.run_study``; unit tests pass a test double);
+    ``seed_offset``: added to every run's random seed (independent replicate calibrations)."""
     t0 = time.time()
     out = Path(out or RESULTS_DIR / "adaptive")
     out.mkdir(parents=True, exist_ok=True)
@@ -185,7 +187,7 @@ def calibrate(out=None, fidelity="smoke", budget=BUDGET, jobs=1, noise_sd=None, 
                                    f"({len(X0)} starting runs + {n_validation} validation fills), got {budget}")
     timeout = TIMEOUT_S.get(fidelity) if timeout is None else timeout
     cands = candidates(d)
-    R = _Runs(out, spec, fidelity, jobs, timeout, overrides, log, run_study_fn)
+    R = _Runs(out, spec, fidelity, jobs, timeout, overrides, log, run_study_fn, seed_offset)
     history = []
     _log(log, f"adaptive: {len(X0)} starting runs, tier {fidelity}, budget {budget} -> {out}")
     R.run([(x, None, None, None) for x in X0], "start")
@@ -219,7 +221,39 @@ def calibrate(out=None, fidelity="smoke", budget=BUDGET, jobs=1, noise_sd=None, 
     model = surrogate.gp_fit(X, y, noise_sd)
     rec = _report(out, spec, R, model, history, best, val_rows, validated, target, tol, noise_sd, fidelity,
                   budget, time.time() - t0)
+    rec["seed_offset"] = int(seed_offset)
     return rec
+
+
+#: seeds of replicate k (1-based) are offset by (k - 1) x this: no fill is shared between replicates
+REPLICATE_SEED_STEP = 10000
+
+
+def replicate_calibrations(out=None, n=4, log=sys.stderr, **kw):
+    """``n`` independent adaptive calibrations (same factors and budget, fresh random fills each) into
+    ``out/rep01`` ...: how often the method validates, not one lucky or unlucky draw. Writes
+    ``out/replicates.csv/.md`` and ``out/replicates.json``; returns the list of records."""
+    if not 1 <= n <= 50:
+        raise InputError("replicates", f"must be an integer in [1, 50], got {n}")
+    out = Path(out or RESULTS_DIR / "adaptive-replicates")
+    recs = []
+    for k in range(1, n + 1):
+        _log(log, f"adaptive: replicate {k}/{n}")
+        recs.append(calibrate(out / f"rep{k:02d}", log=log, seed_offset=(k - 1) * REPLICATE_SEED_STEP, **kw))
+    atomic_write_json(out / "replicates.json", {"n": n, "records": recs})
+    head = ["Replicate", "Simulations", "Chosen point", "Predicted (deg)", "Validation fills (deg)",
+            "Validation mean (deg)", "Mean in band", "Every fill in band", "CPU of the runs (min)",
+            "Wall of the runs, summed (min)"]
+    rows = [[f"rep{k:02d}", r["n_simulations"], ", ".join(f"{p} {v:.4g}" for p, v in r["chosen"].items()),
+             r["chosen_predicted_deg"], ", ".join(f"{v:.2f}" for v in r["validation_angles"]),
+             "" if r["validation_mean_deg"] is None else r["validation_mean_deg"],
+             "yes" if r["validated"] else "no", "yes" if r["validation_each_in_band"] else "no",
+             r["cpu_time_s_runs"] / 60, r["run_wall_time_s_sum"] / 60] for k, r in enumerate(recs, 1)]
+    ok = sum(r["validated"] for r in recs)
+    tables.write_table(out / "replicates", head, rows,
+                       f"Adaptive calibration, {n} independent replicates (tier {recs[0]['fidelity']})",
+                       note=f"Validated (mean of the fresh fills within the band): {ok} of {n}.")
+    return recs
 
 
 # ---------------------------------------------------------------------------------------------- report
@@ -433,8 +467,16 @@ def main(argv=None):
     ap.add_argument("--timeout", type=float, default=None)
     ap.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="extra scene parameter for every run (repeatable), e.g. n_seeds=150")
+    ap.add_argument("--replicates", type=int, default=None,
+                    help="run N independent calibrations (fresh fills each) into OUT/rep01.. and tabulate them")
     a = ap.parse_args(argv)
     try:
+        if a.replicates is not None:
+            recs = replicate_calibrations(a.out, a.replicates, fidelity=a.fidelity, budget=a.budget, jobs=a.jobs,
+                                          noise_sd=a.noise_sd, factors=a.factors, overrides=parse_set(a.set),
+                                          timeout=a.timeout)
+            print(f"adaptive: {sum(r['validated'] for r in recs)} of {len(recs)} replicates validated")
+            return 0
         rec = calibrate(a.out, a.fidelity, a.budget, a.jobs, a.noise_sd, a.factors, parse_set(a.set), a.timeout)
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -115,6 +115,20 @@ def test_adaptive_hit_rate_at_half_the_band(tmp_path):
     assert truly >= 8 and validated >= 6, (truly, validated)
 
 
+def test_replicate_calibrations_use_fresh_fills_and_tabulate(tmp_path):
+    sim = FakeLiftSimulator(noise=0.4)
+    recs = adaptive.replicate_calibrations(tmp_path, 2, fidelity="quick", noise_sd=0.4, run_study_fn=sim, log=None)
+    assert [r["seed_offset"] for r in recs] == [0, adaptive.REPLICATE_SEED_STEP]
+    seeds = [{int(row.split(",")[2]) for row in (tmp_path / f"rep0{k}" / "runs.csv").read_text().splitlines()[1:]}
+             for k in (1, 2)]
+    assert seeds[0] and not seeds[0] & seeds[1]          # no fill shared between replicates
+    md = (tmp_path / "replicates.md").read_text()
+    assert "rep01" in md and "rep02" in md
+    assert f"{sum(r['validated'] for r in recs)} of 2" in md
+    with pytest.raises(InputError, match="replicates"):
+        adaptive.replicate_calibrations(tmp_path, 0, run_study_fn=sim, log=None)
+
+
 def test_adaptive_is_deterministic_given_results(tmp_path):
     a = adaptive.calibrate(tmp_path / "a", "quick", noise_sd=0.4, run_study_fn=FakeLiftSimulator(), log=None)
     b = adaptive.calibrate(tmp_path / "b", "quick", noise_sd=0.4, run_study_fn=FakeLiftSimulator(), log=None)
