@@ -1,7 +1,7 @@
 """Fidelity against cost of the cylinder lift, and the lift's scaling (issue 8): `make fidelity-cost`.
 
     python -m seeddem.fidelity_cost [--sweeps spheres,modulus,dt,lift_speed,seeds] [--base quick]
-        [--fills 3] [--jobs J] [--out results/fidelity-cost] [--max-level-cost-s S] [--no-run]
+        [--fills 3] [--jobs J] [--out results/fidelity-cost] [--no-run]
 
 Each sweep varies one setting of the base tier (default `quick`, paper 1's calibrated parameters) over its
 levels, 3 random fills per level (seeds 1-3), and reports per level the repose angle (image estimator, mean
@@ -19,6 +19,9 @@ Sweeps (base quick: 1000 seeds, paper1_fit4, modulus x 0.01, dt_factor 3, lift 0
 * ``dt``         dt_factor 5 / 3 / 2 / 1 (1: every contact resolved by >= 30 steps);
 * ``lift_speed`` 0.1 / 0.05 / 0.02 m/s (paper 1's 0.02);
 * ``seeds``      n_seeds 250 / 500 / 1000 / 2000 / 4000 / 8000 (the paper tier's cone to the brim).
+
+From the ``smoke`` base (250 seeds, modulus x 0.001) the modulus sweep starts at the base's 0.001 and stops at
+0.03, and the seed sweep stops at 2000 (``BASE_LEVELS``): every level then costs at most ~10x a base run.
 
 Runs are catalogued (``seeddem.study.run_study``): identical settings are shared between sweeps (the base
 level appears in every sweep but runs once), and an interrupted study resumes; the expensive levels
@@ -58,15 +61,21 @@ SWEEPS = {
     "lift_speed": ("lift_speed", [0.1, 0.05, 0.02], float, "lift speed (m/s)", False),
     "seeds": ("n_seeds", [250, 500, 1000, 2000, 4000, 8000], int, "seeds in the cone", True),
 }
+#: levels that differ by base tier: each sweep contains its base's own setting
+BASE_LEVELS = {"smoke": {"modulus": [0.001, 0.003, 0.01, 0.03], "seeds": [250, 500, 1000, 2000]}}
 SCALING_SWEEPS = ("seeds", "spheres")
+
+
+def sweep_levels(sweep, base):
+    return BASE_LEVELS.get(base, {}).get(sweep, SWEEPS[sweep][1])
 FILLS = 3
 
 
 def level_runs(sweep, base, fills, overrides=None):
     """[(run name, params)] of every fill of every level of one sweep."""
-    param, levels, _, _, _ = SWEEPS[sweep]
+    param = SWEEPS[sweep][0]
     runs = []
-    for i, v in enumerate(levels):
+    for i, v in enumerate(sweep_levels(sweep, base)):
         for k in range(1, fills + 1):
             p = dict(PAPER1_CALIBRATED, **(overrides or {}), fidelity=base, seed=k)
             p[param] = v
@@ -92,9 +101,9 @@ def fit_power_law(x, y):
     return {"b": float(coef[1]), "b_ci95": half, "a": float(math.exp(coef[0])), "n": int(len(x))}
 
 
-def level_table(sweep, results, fills):
+def level_table(sweep, results, fills, base="quick"):
     """One row per level: angle mean/sd over its done fills, costs, status; the reference = finest complete."""
-    param, levels, xval, _, _ = SWEEPS[sweep]
+    xval, levels = SWEEPS[sweep][2], sweep_levels(sweep, base)
     rows = []
     for i, v in enumerate(levels):
         rs = [results.get(f"{sweep}{i + 1:02d}_fill{k:02d}") for k in range(1, fills + 1)]
@@ -209,7 +218,7 @@ def study(out=None, sweeps=tuple(SWEEPS), base="quick", fills=FILLS, jobs=1, ove
             results = run_study_fn(SCRIPT, runs, out / s, jobs=jobs, log=log)
         else:
             results = _done_only(runs, out / s)
-        rows, ref = level_table(s, results, fills)
+        rows, ref = level_table(s, results, fills, base)
         tabs[s], refs[s] = rows, ref
         head = ["Level", "x", "Fills done", "Angle mean (deg)", "sd (deg)", "Minus reference (deg)", "se (deg)",
                 "CPU per run (s)", "Wall per run (s)", "Steps", "Clump-steps per CPU s", "Sphere-steps per CPU s",
