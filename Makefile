@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: adaptive fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -15,9 +15,10 @@ help:
 	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json] - one cylinder lift setting, several fills"
 	@echo "make pb|steepest|bbd|optimize|validate [FIDELITY=smoke|quick|paper SOURCE=sim|paper|runs.csv JOBS=1]"
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
-	@echo "make bench [TIERS=smoke,quick REPEATS=3] - wall time, steps/s, memory per tier (results/bench/)"
+	@echo "make bench [SCENES=lift,metering TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
-	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
+	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8 FACTORS=... REPLICATES=N] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
+	@echo "make fill-reuse [FIDELITY=smoke JOBS=2] - fresh fills against fills reused from the box centre (results/fill-reuse/)"
 	@echo "make fidelity-cost [SWEEPS=spheres,seeds BASE=quick NO_RUN=1] - angle and cost per setting, scaling exponents (results/fidelity-cost/)"
 	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
 	@echo "                 - paper 2's fluted-wheel metering studies (results/metering-<study>/<tier>/)"
@@ -68,6 +69,12 @@ adaptive: setup
 	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
 	  $(if $(FACTORS),--factors $(FACTORS)) $(if $(REPLICATES),--replicates $(REPLICATES)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
+
+# Fill reuse (issue 8, seeddem/fill_reuse.py): fresh fills against fills reused from the box centre, 4 points;
+# results/fill-reuse/ (FACTORS= the box, default designs/adaptive_friction.toml)
+fill-reuse: setup
+	$(PY) -m seeddem.fill_reuse --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(FACTORS),--factors $(FACTORS)) \
+	  $(if $(OUT),--out $(OUT)) $(foreach s,$(SET),--set $(s))
 
 # Fidelity against cost and the lift's scaling (issue 8, seeddem/fidelity_cost.py): one setting of the base
 # tier varied at a time, 3 fills per level; SWEEPS=spheres,modulus,dt,lift_speed,seeds BASE=quick NO_RUN=1

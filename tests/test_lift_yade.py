@@ -73,3 +73,32 @@ def test_smoke_lift_pile_file_matches_measurement(smoke_lift, tmp_path):
     pile = read_pile_csv(res["pile_csv"])
     again = repose_angle.measure_pile(pile)
     assert again["repose_angle_deg"] == pytest.approx(res["repose_angle_deg"], abs=1e-6)
+
+
+@requires_yade
+def test_fill_reuse_starts_from_the_saved_poses(smoke_lift, tmp_path):
+    """Every lift writes its settled fill's seed poses; a run with fill_from starts from them (same seeds,
+    nearly the same places: the fill was static), settles for less simulated time and still measures."""
+    import numpy as np
+    src = smoke_lift.result
+    with np.load(src["fill_npz"]) as F:
+        pos0, n_sph = F["pos"], int(F["n_spheres"])
+    assert len(pos0) == src["n_seeds_in"] and n_sph == src["n_spheres_per_seed"]
+    assert src["fill_source"] == "fresh"
+    r = run_scene("cylinder_lift.py", {"fidelity": "smoke", "seed": 7, "fill_from": src["fill_npz"]},
+                  tmp_path / "reused", timeout=900)
+    assert r.ok, r.reason
+    res = r.result
+    assert res["fill_source"] == src["fill_npz"] and res["n_seeds_in"] == src["n_seeds_in"]
+    assert res["fill_sim_s"] < src["fill_sim_s"]
+    with np.load(res["fill_npz"]) as F:
+        moved = np.linalg.norm(F["pos"] - pos0, axis=1)
+    assert np.median(moved) < 1e-3, np.median(moved)          # metres: a static fill hardly moves
+    assert 5 < res["repose_angle_deg"] < 60 and res["mass_lost_g"] == 0
+
+
+@requires_yade
+def test_fill_from_another_template_is_refused(smoke_lift, tmp_path):
+    r = run_scene("cylinder_lift.py", {"fidelity": "smoke", "template": "geometry/templates/paper1_fit8.json",
+                                       "fill_from": smoke_lift.result["fill_npz"]}, tmp_path / "bad", timeout=300)
+    assert not r.ok and "fill_from:" in r.reason and "paper1_fit4" in r.reason, r.reason

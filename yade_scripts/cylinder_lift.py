@@ -4,6 +4,10 @@ A stainless-steel frustum (small opening at the bottom) stands on a 300 x 300 mm
 statically with seed clumps that settle under gravity; then it is lifted vertically at `lift_speed`
 until every seed has left it; the pile is run to rest (kinetic-energy criterion) and measured with
 both repose-angle estimators (repose_angle.py).
+Every run writes the seed poses of its settled fill, just before the lift, to ``<output>_fill.npz``; a run
+with ``fill_from`` set to such a file starts from those poses instead of a fresh lattice fill and settles
+them under its own contact parameters for ``refill_min_time`` (and to the static criterion) before the
+lift: fill reuse across the runs of a design (seeddem/fill_reuse.py measures what it costs in degrees).
 Run: yade -n -x cylinder_lift.py params.json
 """
 import sys, os, math, time
@@ -13,7 +17,7 @@ P = read_params('cylinder_lift')
 t_start = time.time()
 
 import numpy as np
-from yade import O, Vector3, utils, geom, TranslationEngine, InteractionLoop, Sphere
+from yade import O, Vector3, Quaternion, utils, geom, TranslationEngine, InteractionLoop, Sphere
 import contact_laws, seedclumps, repose_angle
 
 rng = np.random.default_rng(P['seed'])
@@ -46,13 +50,25 @@ plate_ids = O.bodies.append([
     utils.facet([(-hp, -hp, 0), (hp, hp, 0), (-hp, hp, 0)], material=C.wall_mat)])
 
 # --- static fill: seeds on a jittered lattice inside the frustum (and a temporary cylinder above it
-# when the requested seeds do not fit loosely in the cone), random orientations, settled by gravity.
+# when the requested seeds do not fit loosely in the cone), random orientations, settled by gravity;
+# or (fill_from) the poses of another run's settled fill.
 sph = T['_spheres']
 reach = float(np.max(np.linalg.norm(sph[:, :3], axis=1) + sph[:, 3]))
 scale_max = 1 + 3 * P['size_sd']
 pitch = 2 * reach * scale_max * 1.02
 n_want = P['n_seeds']
 positions = []
+reused = None
+if P['fill_from']:
+    try:
+        with np.load(P['fill_from']) as F:
+            reused = {k: F[k] for k in F.files}
+    except (OSError, ValueError) as e:
+        fail(P, 'fill_from: cannot read %s (%s)' % (P['fill_from'], e))
+    if str(reused['template']) != T['name'] or int(reused['n_spheres']) != len(sph):
+        fail(P, 'fill_from: %s holds %s seeds of %d spheres, this run uses %s (%d spheres)'
+             % (P['fill_from'], reused['template'], int(reused['n_spheres']), T['name'], len(sph)))
+    n_want = 0                   # no lattice: the seeds come from the file
 z = reach * scale_max + 1e-4
 while len(positions) < n_want:
     r_allow = (cone_radius(z - reach) if z - reach < H else R_TOP) - reach * scale_max - 2e-4
@@ -71,12 +87,33 @@ if top_needed > H:   # a temporary straight cylinder on the brim holds the loose
         center=(0, 0, H + ext_h / 2), radius=R_TOP, height=ext_h, segmentsNumber=P['cone_segments'],
         wallMask=4, material=C.wall_mat, wire=True))
 cids = []
-for pos in positions:
-    s = max(0.5, 1 + P['size_sd'] * rng.standard_normal()) if P['size_sd'] > 0 else 1.0
-    cid = seedclumps.add_seed(T, Vector3(*pos), seedclumps.random_orientation(rng), C.seed_mat,
-                              scale=s, density=P['density_seed'])
+pose0 = {}       # clump id -> (template origin, template orientation, clump centre, clump orientation, size scale)
+#                  at creation
+
+
+def add_seed(pos, ori, s):
+    cid = seedclumps.add_seed(T, Vector3(*pos), ori, C.seed_mat, scale=s, density=P['density_seed'])
     C.prepare_clump(cid)
+    st = O.bodies[cid].state
+    pose0[cid] = (Vector3(*pos), ori, Vector3(st.pos), Quaternion(st.ori), s)
     cids.append(cid)
+
+
+def seed_pose(c):
+    """(template origin, template orientation) of clump c now: its rotation since creation applied to both."""
+    p0, r0, c0, q0, _ = pose0[c]
+    st = O.bodies[c].state
+    q = st.ori * q0.conjugate()
+    return st.pos + q * (p0 - c0), q * r0
+
+
+if reused is None:
+    for pos in positions:
+        s = max(0.5, 1 + P['size_sd'] * rng.standard_normal()) if P['size_sd'] > 0 else 1.0
+        add_seed(pos, seedclumps.random_orientation(rng), s)
+else:
+    for pos, axis, angle, s in zip(reused['pos'], reused['axis'], reused['angle'], reused['scale']):
+        add_seed(pos, Quaternion(Vector3(*axis), float(angle)), float(s))
 mass_in = float(sum(O.bodies[c].state.mass for c in cids))
 
 lift = TranslationEngine(ids=list(cone_ids), translationAxis=(0, 0, 1), velocity=P['lift_speed'],
@@ -210,7 +247,8 @@ def run_phase(phase, t_min, t_max, done):
 
 t_phase = {}
 tw = time.time()
-fill_end = run_phase('fill', P['fill_min_time'], P['fill_max_time'], lambda ke, v: ke < ke_static)
+fill_end = run_phase('fill', P['fill_min_time'] if reused is None else P['refill_min_time'], P['fill_max_time'],
+                     lambda ke, v: ke < ke_static)
 t_phase['fill'] = {'sim_s': O.time, 'wall_s': time.time() - tw, 'end': fill_end}
 fill_energy = {k: float(e) for k, e in O.energy.items()}
 fill_energy.update(law_energy())
@@ -242,6 +280,18 @@ else:
     struck = 0
 fill_height = max(O.bodies[c].state.pos[2] for c in cids) + reach
 n_fill = len(cids)
+# the settled fill's seed poses, for runs that reuse it (fill_from)
+fill_npz = os.path.splitext(P['output'])[0] + '_fill.npz'
+os.makedirs(os.path.dirname(os.path.abspath(fill_npz)), exist_ok=True)
+poses = [seed_pose(c) for c in cids]
+axis_angle = [r.toAxisAngle() for _, r in poses]
+with open(fill_npz + '.tmp', 'wb') as f:
+    np.savez(f, pos=np.array([[p[0], p[1], p[2]] for p, _ in poses]),
+             axis=np.array([[a[0][0], a[0][1], a[0][2]] for a in axis_angle]),
+             angle=np.array([a[1] for a in axis_angle]),
+             scale=np.array([pose0[c][4] for c in cids]),
+             template=T['name'], n_spheres=len(sph), source=P['output'])
+os.replace(fill_npz + '.tmp', fill_npz)
 
 # --- lift until every seed has left the cone (or the cone has risen to max_lift: jammed)
 tw = time.time()
@@ -305,7 +355,8 @@ res.update({
     'mass_lost_g': 1e3 * (mass_in - mass_pile), 'n_seeds_in': n_fill, 'n_seeds_lost': len(lost),
     'n_struck_off': struck, 'fill_height_m': fill_height, 'n_jammed': n_jammed,
     'phases': t_phase, 'template': T['name'], 'n_spheres_per_seed': int(len(sph)),
-    'contact_law': C.describe(), 'pile_csv': pile_csv,
+    'contact_law': C.describe(), 'pile_csv': pile_csv, 'fill_npz': fill_npz,
+    'fill_source': P['fill_from'] or 'fresh', 'fill_sim_s': t_phase['fill']['sim_s'],
     # per check: t, phase, ke per seed (criterion: fastest rest_trim fraction left out), max speed, cone rise,
     # interactions, O.energy terms (fill only unless track_energy='all'), ke per seed of all seeds, seeds left out
     'energy_trace': trace,

@@ -149,6 +149,10 @@ LIFT = {
     'check_interval': Param(0.01, 0, 1, lo_open=True, unit='s', doc='simulated time between checks'),
     'fill_min_time': Param(0.1, 0, None, unit='s', doc='settling: at least this long'),
     'fill_max_time': Param(1.5, 0, None, lo_open=True, unit='s', doc='settling: fail after'),
+    'fill_from': Param('', kind=str, doc="reuse a settled fill: another lift run's <output>_fill.npz (same "
+                                         "template); '' = a fresh lattice fill"),
+    'refill_min_time': Param(0.03, 0, None, unit='s',
+                             doc='reused fill: settling under this run\'s contact parameters at least this long'),
     'max_lift': Param(0.15, 0, 1, lo_open=True, unit='m', doc='jammed if seeds remain after this rise'),
     'rest_min_time': Param(0.1, 0, None, unit='s', doc='after the lift: at least this long'),
     'rest_max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='after the lift: fail after'),
