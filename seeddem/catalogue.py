@@ -134,12 +134,17 @@ def _yade_imports(path, seen):
                 _yade_imports(mod, seen)
 
 
+def code_files(script):
+    """The files a scene's code version hashes: the script, the yade_scripts modules it imports and the
+    data files in yade_scripts/."""
+    files = set()
+    _yade_imports(resolve_script(script), files)
+    return files | set(YADE_SCRIPTS.glob("*.json"))
+
+
 def code_version(script):
     """Hash of the scene script, the yade_scripts modules it imports and the data files in yade_scripts/."""
-    script = resolve_script(script)
-    files = set()
-    _yade_imports(script, files)
-    files |= set(YADE_SCRIPTS.glob("*.json"))
+    files = code_files(script)
     h = hashlib.sha256()
     for f in sorted(files, key=lambda p: p.name):
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")

@@ -308,13 +308,26 @@ def _reuse(cat, r):
             return _result(r.wd, data)
         cat.requeue(r.key, "the done result is missing, unreadable or not usable here: run again")
     # key.txt hashes the parameters only: a result the catalogue knows as another run's (older scene code,
-    # another YADE) is stale for this key, so it is run again, not adopted
-    hit = None if cat.made_by_other_run(r.key, r.wd / "result.json") else _cached(r.wd, r.legacy_key)
+    # another YADE), or one older than the scene code it would stand for, is stale for this key, so it is
+    # run again, not adopted
+    stale = cat.made_by_other_run(r.key, r.wd / "result.json") or _older_than_code(r)
+    hit = None if stale else _cached(r.wd, r.legacy_key)
     if hit is not None:
         cat.mark_done_adopted(r.key, r.wd, hit.wall_time_s,
                               "adopted: result made before the run catalogue (key.txt parameter hash)")
         return hit
     return None
+
+
+def _older_than_code(r):
+    """True when ``r``'s result file predates a file of its scene's code (the catalogue knows nothing of it:
+    a pre-catalogue result may have been made by older code)."""
+    f = r.wd / "result.json"
+    try:
+        made = f.stat().st_mtime
+        return any(p.stat().st_mtime > made for p in catmod.code_files(r.script))
+    except OSError:
+        return False
 
 
 def _copy_result(src, dst, data):

@@ -171,6 +171,13 @@ def test_a_done_run_is_reused_by_another_study_and_an_adopted_one_is_not(tmp_pat
     assert study.run_study("single_drop.py", runs_b, tmp_path / "s3", catalogue=db, log=None)["b"].ok
     other = study.run_study("single_drop.py", runs_b, tmp_path / "s4", catalogue=db, log=None)["b"]
     assert not other.ok and "cannot start" in other.reason
+    # a pre-catalogue result older than the scene's code may be that older code's: run again, not adopted
+    import os
+    old = min(f.stat().st_mtime for f in C.code_files("single_drop.py")) - 10
+    os.utime(wd / "result.json", (old, old))
+    cat.requeue(study.prepare_runs("single_drop.py", runs_b, tmp_path / "s3")[0].key, "test: forget it")
+    stale = study.run_study("single_drop.py", runs_b, tmp_path / "s3", catalogue=db, log=None)["b"]
+    assert not stale.ok and "cannot start" in stale.reason
     # after a scene change (a new code version, so a new key), the old run's result in the same place is
     # stale: it is not adopted through its key.txt (which hashes the parameters only) but run again
     (r.wd / "key.txt").write_text(r.legacy_key + "\n")          # as the runner leaves it
