@@ -49,7 +49,7 @@ from . import paperdata as P
 from .errors import InputError
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
-from .study import _cached, params_hash, run_study
+from .study import run_study
 
 SCRIPT = "cylinder_lift.py"
 DESIGNS = PROJECT_ROOT / "designs"
@@ -173,10 +173,22 @@ def run_table(table_path, study_dir, jobs=1, timeout=None, run_overrides=None, l
             raise InputError("run_overrides", f"no run named {name!r} in {table_path}")
         hit[0].update(extra)
     study_dir = Path(study_dir)
-    n_cached = sum(_cached(study_dir / "runs" / n, params_hash(SCRIPT, p)) is not None for n, p in runs)
+    t0 = time.time()
     results = run_study(SCRIPT, runs, study_dir, jobs=jobs, timeout=timeout, log=log)
     _pile_pictures(results)
-    return results, len(runs) - n_cached
+    return results, sum(_simulated_since(r, t0) for r in results.values())
+
+
+def _simulated_since(r, t0):
+    """Did this call simulate run ``r``? A failed run was attempted now (failures are never reused); a done
+    one was simulated when its result file is newer than ``t0`` and not copied from another study's run."""
+    if not r.ok:
+        return True
+    try:
+        fresh = (Path(r.workdir) / "result.json").stat().st_mtime >= t0
+    except OSError:
+        return False
+    return fresh and "reused_from" not in r.result
 
 
 def _pile_pictures(results):
