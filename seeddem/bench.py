@@ -133,7 +133,7 @@ def main(argv=None):
     ap.add_argument("--scenes", default="lift,metering")
     ap.add_argument("--tiers", default="smoke,quick")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--threads", default="1")
+    ap.add_argument("--threads", default="1,2")
     ap.add_argument("--out", default="results/bench")
     ap.add_argument("--timeout", type=float, default=None)
     a = ap.parse_args(argv)
