@@ -68,6 +68,19 @@ def test_a_failed_fill_leaves_its_level_out(tmp_path):
     assert "exploded" in (tmp_path / "spheres.md").read_text()
 
 
+def test_every_sweep_contains_its_base_tiers_own_setting():
+    """From smoke the modulus and seed sweeps have their own levels; each level list holds the base's value."""
+    from fidelity import tier_values
+    for base in ("smoke", "quick"):
+        tv = tier_values("cylinder_lift", base)
+        for sweep, param in (("modulus", "modulus_scale"), ("seeds", "n_seeds"), ("dt", "dt_factor"),
+                             ("lift_speed", "lift_speed"), ("spheres", "template")):
+            assert tv[param] in fc.sweep_levels(sweep, base), (base, sweep)
+        runs = fc.level_runs("modulus", base, 2)
+        assert len(runs) == 2 * len(fc.sweep_levels("modulus", base))
+    assert max(fc.sweep_levels("seeds", "smoke")) == 2000 and max(fc.sweep_levels("seeds", "quick")) == 8000
+
+
 def test_bad_input(tmp_path):
     with pytest.raises(InputError, match="sweeps"):
         fc.study(tmp_path, ["nope"], run_study_fn=FakeLift(), log=None)
