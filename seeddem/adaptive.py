@@ -113,7 +113,9 @@ def target_region(model, target, tol, n_per_axis=21, p_min=0.5):
 
 # ---------------------------------------------------------------------------------------------- runs
 
-def _params(spec, coded, seed, name, fidelity, overrides):
+def run_params(spec, coded, seed, name, fidelity, overrides):
+    """Scene parameters of one run at the coded point `coded` of a factor file: its fixed values, the
+    overrides, the factors in actual units, the seed and the tier."""
     prm = {"description": name, "seed": int(seed)}
     prm.update(spec.fixed)
     prm.update(overrides or {})
@@ -140,7 +142,7 @@ class _Runs:
             i = len(self.rows) + len(rows) + 1
             name = f"{'val' if phase == 'validation' else self.spec.label_prefix}{i:02d}"
             seed = SEED_BASE["validation" if phase == "validation" else "search"] + i - 1 + self.seed_offset
-            prm = _params(self.spec, coded, seed, name, self.fidelity, self.overrides)
+            prm = run_params(self.spec, coded, seed, name, self.fidelity, self.overrides)
             rows.append({"name": name, "phase": phase, "coded": np.asarray(coded, float), "seed": seed,
                          "pred_mean": mu, "pred_sd": sd, "p_run": p, "params": prm})
             runs.append((name, prm))

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from . import RESULTS_DIR, doe, tables
-from .adaptive import _params
+from .adaptive import run_params
 from .calibration import _jsonable, parse_set
 from .errors import InputError
 from .factors import load_factor_file
@@ -101,7 +101,7 @@ def study(out=None, fidelity="smoke", fills=FILLS, jobs=1, factors=FACTORS, over
     d = len(spec.real_factors)
     points = doe.initial_design(d)
     centre = np.zeros(d)
-    src = [(f"centre_fill{k:02d}", _params(spec, centre, k, f"centre_fill{k:02d}", fidelity, overrides))
+    src = [(f"centre_fill{k:02d}", run_params(spec, centre, k, f"centre_fill{k:02d}", fidelity, overrides))
            for k in range(1, fills + 1)]
     if log:
         print(f"fill-reuse: {fills} source fills at the centre, then {len(points)} points x {fills} fresh + "
@@ -111,9 +111,9 @@ def study(out=None, fidelity="smoke", fills=FILLS, jobs=1, factors=FACTORS, over
     runs = []
     for i, x in enumerate(points, 1):
         for k in range(1, fills + 1):
-            runs.append((f"p{i}_fresh{k:02d}", _params(spec, x, k, f"p{i}_fresh{k:02d}", fidelity, overrides)))
+            runs.append((f"p{i}_fresh{k:02d}", run_params(spec, x, k, f"p{i}_fresh{k:02d}", fidelity, overrides)))
             if sources[k - 1]:
-                p = _params(spec, x, k, f"p{i}_reused{k:02d}", fidelity, overrides)
+                p = run_params(spec, x, k, f"p{i}_reused{k:02d}", fidelity, overrides)
                 p["fill_from"] = str(Path(sources[k - 1]).resolve())
                 runs.append((f"p{i}_reused{k:02d}", p))
     res.update(run_study_fn(SCRIPT, runs, out, jobs=jobs, timeout=timeout, log=log))
