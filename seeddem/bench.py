@@ -25,14 +25,14 @@ from pathlib import Path
 from .errors import InputError
 from .io import atomic_write_json, atomic_write_text
 from .lift import PAPER1_CALIBRATED
-from .paperdata import P2_TARGET_SPEED_RPM
+from .metering import OPERATING_POINT
 from .runner import run_scene
 
 # scene name -> (script, parameters besides tier/seed/threads, how many clumps and spheres a run has)
 SCENES = {
     "lift": ("cylinder_lift.py", PAPER1_CALIBRATED,
              lambda r: (r.get("n_seeds_in", 0), r.get("n_seeds_in", 0) * r.get("n_spheres_per_seed", 0))),
-    "metering": ("fluted_wheel.py", {"groove_radius": 0.003, "groove_count": 20, "wheel_speed_rpm": P2_TARGET_SPEED_RPM},
+    "metering": ("fluted_wheel.py", OPERATING_POINT,
                  lambda r: (r.get("n_in", 0), r.get("n_in", 0) * r.get("n_spheres_per_seed", 0))),
 }
 TIERS = ("smoke", "quick", "paper")

@@ -186,16 +186,14 @@ def _write(out, rec, fs):
     head = ["Point"] + [f"{f.symbol}: {f.parameter}" for f in fs] + [
         "Fresh angles (deg)", "Fresh mean (deg)", "Fresh sd (deg)", "Reused angles (deg)", "Reused mean (deg)",
         "Reused sd (deg)", "Reused - fresh (deg)", "se (deg)", "|diff| < fill sd", "CPU fresh (s)",
-        "CPU reused (s)", "Fill settling fresh / reused (s simulated)"]
-    trows = []
+        "CPU reused (s)", "Fill settling fresh (s simulated)", "Fill settling reused (s simulated)"]
+    trows = []            # numbers stay numbers (the CSV keeps them; write_table formats the markdown)
     for r in rows:
         trows.append([r["point"]] + [r["actual"][f.parameter] for f in fs] + [
-            ", ".join(f"{a:.2f}" for a in r["fresh"]), _fmt(r["fresh_mean"]), _fmt(r["fresh_sd"]),
-            ", ".join(f"{a:.2f}" for a in r["reused"]), _fmt(r["reused_mean"]), _fmt(r["reused_sd"]),
-            _fmt(r["diff"], "{:+.2f}"), _fmt(r["diff_se"]),
-            "–" if r["diff"] is None or sd is None else ("yes" if abs(r["diff"]) < sd else "no"),
-            _fmt(r["cpu_fresh_s"], "{:.1f}"), _fmt(r["cpu_reused_s"], "{:.1f}"),
-            f"{_fmt(r['fill_sim_fresh_s'], '{:.3f}')} / {_fmt(r['fill_sim_reused_s'], '{:.3f}')}"])
+            ", ".join(f"{a:.2f}" for a in r["fresh"]), r["fresh_mean"], r["fresh_sd"],
+            ", ".join(f"{a:.2f}" for a in r["reused"]), r["reused_mean"], r["reused_sd"], r["diff"], r["diff_se"],
+            "" if r["diff"] is None or sd is None else ("yes" if abs(r["diff"]) < sd else "no"),
+            r["cpu_fresh_s"], r["cpu_reused_s"], r["fill_sim_fresh_s"], r["fill_sim_reused_s"]])
     tables.write_table(out / "fill_reuse", head, trows,
                        f"Fill reuse (tier {rec['fidelity']}, {rec['fills']} fresh and {rec['fills']} reused fills "
                        "per point)", note="Reused: the point's contact parameters on a fill settled at the centre "

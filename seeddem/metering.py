@@ -484,9 +484,13 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     return {"summary": summary, "fit": fit, "comparison": comp, "failed": failed, "results": results, "runs": runs}
 
 
+#: paper 2's operating point: r_w 3 mm, z_w 20, 47.85 r/min (3.79 g/s)
+OPERATING_POINT = {"groove_radius": 0.003, "groove_count": 20, "wheel_speed_rpm": P.P2_TARGET_SPEED_RPM}
+
+
 def run_one(out, fidelity="quick", params=None, timeout=None, log=sys.stderr):
-    """One metering run (default: paper 2's operating point r_w 3 mm, z_w 20, 47.85 r/min)."""
-    p = {"groove_radius": 0.003, "groove_count": 20, "wheel_speed_rpm": P.P2_TARGET_SPEED_RPM}
+    """One metering run (default: paper 2's operating point, ``OPERATING_POINT``)."""
+    p = dict(OPERATING_POINT)
     p.update(params or {})
     p.update(fidelity=fidelity)
     p.setdefault("seed", SEED_BASE["one"])
