@@ -301,7 +301,9 @@ def test_lift_differences_use_every_cached_centre_fill_and_pooled_noise():
 
 def test_failed_probe_is_unknown_not_zero():
     sim = CachedFakeSimulator(fail=('paper1_fit2',))           # the shape level-1 lift probe never rests
-    doc = synth.synthesize(truth('mc', {'moisture_cohesion': 0.12}), sim)
+    # Bond 0.2: at 0.12 this double's cohesion and size-spread lift signatures tie (delta chi2 35.2 / 35.3)
+    # once the lift's mu_s step is MUS_BULK_STEP, so the ranking check below would test a coin toss
+    doc = synth.synthesize(truth('mc', {'moisture_cohesion': 0.2}), sim)
     name, rows = parse(doc)
     res = report.analyse(rows, 'tied', sim)
     lift = np.array([r.experiment == 'lift' for r in res['rows']])

@@ -79,6 +79,13 @@ EXPERIMENTS = {
 }
 
 SINGLE_SCENES = ('single_incline.py', 'single_drop.py')
+#: scenes where replicate r at two settings are NOT common random numbers: a fill is chaotic, so seed 1 at a
+#: probe is uncorrelated with seed 1 at the centre (the single-seed tests keep their start orientations)
+NO_CRN_SCENES = ('cylinder_lift.py',)
+#: finite-difference step of mu_s in the lift: 0.08 gave a slope of 2.1 +- 19.8 deg/unit over 3 and 7 fills
+#: (fill sd 2.5 deg), so the lift could not tell the wall part of the friction from mu_s; 0.3 spans the
+#: shift the baseline fit makes when it absorbs cohesion (+0.26 to +0.44) and cuts J's noise by 3.75x
+MUS_BULK_STEP = 0.3
 SEED_SEED_PARAMS = ('mus_seed_seed', 'mur_seed_seed', 'e_seed_seed')   # no effect on one seed on a plate
 
 
@@ -87,7 +94,8 @@ class Theta:
     """A baseline parameter: sets ``sets`` (scene parameter names) to its value, only where the data
     point's conditions match ``when`` (e.g. {'wall_material': 'plexiglass'}); ``scale`` is the unit of the
     identifiability analysis (a singular value >= 1 pins a combination to better than +-1 scale unit),
-    ``step`` the finite-difference step of the surrogate."""
+    ``step`` the finite-difference step of the surrogate, ``bulk_step`` its step in the bulk scenes
+    (``NO_CRN_SCENES``: every fill an independent draw, so the noise of J is fill sd / step)."""
     name: str
     sets: tuple
     start: float
@@ -97,6 +105,10 @@ class Theta:
     scale: float
     when: dict = field(default_factory=dict)
     doc: str = ''
+    bulk_step: float = None
+
+    def step_for(self, scene):
+        return self.bulk_step if self.bulk_step and scene in NO_CRN_SCENES else self.step
 
     def applies(self, scene, conditions):
         if any(conditions.get(k) != v for k, v in self.when.items()):
@@ -132,26 +144,25 @@ BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 
 #: random numbers: every fill is an independent draw) takes 8 centre fills, 4 per finite difference and 4 per
 #: effect probe (plan item P3 of docs/GAP_DIAGNOSIS_ANALYSIS.md; shared by every case through the run cache)
 REPLICATES = {'single_incline.py': (1, 1, 1), 'single_drop.py': (1, 1, 1), 'cylinder_lift.py': (8, 4, 4)}
-#: scenes where replicate r at two settings are NOT common random numbers: a fill is chaotic, so seed 1 at a
-#: probe is uncorrelated with seed 1 at the centre (the single-seed tests keep their start orientations)
-NO_CRN_SCENES = ('cylinder_lift.py',)
 
 
 def _tied():
     return [Theta('mus', ('mus_seed_seed', 'mus_seed_wall'), 0.56, 0.08, 0.05, 1.2, 0.1,
-                  doc='static friction, seed-seed = seed-wall (every wall)'),
+                  doc='static friction, seed-seed = seed-wall (every wall)', bulk_step=MUS_BULK_STEP),
             Theta('e', ('e_seed_seed', 'e_seed_wall'), 0.50, 0.10, 0.1, 0.95, 0.1,
                   doc='restitution (EDEM basis), seed-seed = seed-wall')]
 
 
 def _per_material(materials):
-    th = [Theta('mus_seed_seed', ('mus_seed_seed',), 0.56, 0.08, 0.05, 1.2, 0.1, doc='seed-seed friction'),
+    th = [Theta('mus_seed_seed', ('mus_seed_seed',), 0.56, 0.08, 0.05, 1.2, 0.1, doc='seed-seed friction',
+                bulk_step=MUS_BULK_STEP),
           Theta('e_seed_seed', ('e_seed_seed',), 0.50, 0.10, 0.1, 0.95, 0.1, doc='seed-seed restitution')]
     for m in materials:
         if m == 'steel':
             continue          # steel: the wall table (paper 1: mu_s 0.56, e 0.50), not a free parameter
         th.append(Theta('mus_wall[%s]' % m, ('mus_seed_wall',), 0.56, 0.08, 0.05, 1.2, 0.1,
-                        when={'wall_material': m}, doc='seed-%s friction (start: the steel value)' % m))
+                        when={'wall_material': m}, doc='seed-%s friction (start: the steel value)' % m,
+                        bulk_step=MUS_BULK_STEP))
         th.append(Theta('e_wall[%s]' % m, ('e_seed_wall',), 0.50, 0.10, 0.1, 0.95, 0.1,
                         when={'wall_material': m}, doc='seed-%s restitution (start: the steel value)' % m))
     return th

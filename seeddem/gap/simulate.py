@@ -204,7 +204,7 @@ def model_table(rows, model, sim, effects=None):
         plan[(exp, pt)] = {'c': add(None, exp, cond, {}, None, R0), 'fd': {}, 'eff': {}}
         for t in thetas:
             if t.acts(scene, cond):
-                plan[(exp, pt)]['fd'][t.name] = add(None, exp, cond, {t.name: t.start + t.step}, None, Rfd)
+                plan[(exp, pt)]['fd'][t.name] = add(None, exp, cond, {t.name: t.start + t.step_for(scene)}, None, Rfd)
         for e in effects:
             if e == 'wall_friction' and scene in SINGLE_SCENES and \
                     any('mus_seed_wall' in t.sets and t.acts(scene, cond) for t in thetas):
@@ -287,10 +287,10 @@ def model_table(rows, model, sim, effects=None):
             if t.name in pl['fd']:
                 v = vals(r.experiment, r.observable, got(r.experiment, pl['fd'][t.name]))
                 if v:
-                    J[i, j] = delta(v) / t.step
+                    J[i, j] = delta(v) / t.step_for(scene)
                     Rfd[j] = max(1, len(v))
                     if not crn:      # two independent means: their noise is in J (and so in sigma)
-                        J_sd[i, j] = sd[i] * np.sqrt(1.0 / len(v) + 1.0 / len(c)) / t.step
+                        J_sd[i, j] = sd[i] * np.sqrt(1.0 / len(v) + 1.0 / len(c)) / t.step_for(scene)
         for e in effects:
             levels = eff[e]['levels']
             if e == 'wall_friction' and scene in SINGLE_SCENES:
