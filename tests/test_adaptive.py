@@ -2,6 +2,7 @@
 test double of the simulator (FakeLiftSimulator, a known smooth response + seeded noise). The real-YADE run of
 the loop is tests/test_adaptive_yade.py."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -162,3 +163,59 @@ def test_reach_sentence_tells_out_of_reach_from_uncertain():
     assert "out of reach" in _reach_sentence(0, low, 25.25, 0.49)
     assert "too uncertain" in _reach_sentence(0, span, 25.25, 0.49)
     assert _reach_sentence(5, span, 25.25, 0.49) == ""
+
+
+class QuickLiftDouble:
+    """Test double of the quick lift over all of paper 1's factors: curved in the seed-seed friction, linear in
+    the rest, and a fill-to-fill noise of 0.9 deg (the pooled sd of 16 replicate-fill dof at quick, 1000-seed
+    piles; four or sixteen side views give the same 0.86 deg, so the scatter is the pile's, not the camera's).
+    ``rep`` draws the noise of an independent replicate calibration. Writes each result.json like a scene."""
+    NOISE = 0.9
+
+    def __init__(self, rep):
+        self.rep, self.n = rep, 0
+
+    def angle(self, p):
+        x = p.get("mus_seed_seed", 0.5) - 0.42          # unset parameters: the scene defaults
+        return (25.25 + 7.0 * x - 6.0 * x * x + 20.0 * ((p.get("mur_seed_wall") or 0.02) - 0.04)
+                - 1.3 * ((p.get("mus_seed_wall") or 0.56) - 0.75) - 3.0 * ((p.get("e_seed_wall") or 0.5) - 0.5)
+                + 5.0 * (p.get("mur_seed_seed", 0.01) - 0.01))
+
+    def __call__(self, script, runs, study_dir, **kw):
+        out = {}
+        for name, p in runs:
+            self.n += 1
+            noise = np.random.default_rng(int(p["seed"]) * 31 + 7919 * self.rep).normal(0, self.NOISE)
+            res = {"repose_angle_deg": self.angle(p) + noise, "wall_time_s": 1.0, "cpu_time_s": 1.0,
+                   "timing": {"outside_engine_share": 0.01}}
+            wd = Path(study_dir) / "runs" / name
+            wd.mkdir(parents=True, exist_ok=True)
+            (wd / "result.json").write_text(json.dumps(res))
+            out[name] = RunResult("done", result=res, params=p, workdir=wd)
+        return out
+
+
+def test_adaptive_against_the_chain_on_a_test_double(tmp_path, monkeypatch):
+    """Paper 1's chain (PB -> steepest ascent -> BBD -> optimum -> 3-fill validation) and the adaptive search of
+    designs/adaptive_friction.toml, each calibrated N times on the same quick-lift double with fresh noise.
+    Over 30 replicates (this code with N = 30): chain 34 runs, validated 15/30, chosen point truly in the band
+    16/30 (median |error| 0.46 deg); adaptive 8 runs, validated 18/30, truly in the band 22/30 (0.25 deg). At
+    0.9 deg of fill noise a 3-fill validation of a perfect point passes only 71 % of the time, for either."""
+    from seeddem import calibration
+    n = 6
+    chain_true, adapt_true, chain_runs, adapt_runs = 0, 0, [], []
+    for k in range(n):
+        sim = QuickLiftDouble(k)
+        monkeypatch.setattr(calibration, "run_study", sim)
+        rec = calibration.calibration(root=tmp_path / f"chain{k}", fidelity="quick", source="sim", log=None)
+        assert sim.n == rec["n_runs"]
+        chain_runs.append(sim.n)
+        chain_true += abs(sim.angle(rec["parameters"]) - 25.25) <= 0.49
+        sim = QuickLiftDouble(k)
+        rec = adaptive.calibrate(tmp_path / f"adaptive{k}", "quick", factors=adaptive.PROJECT_ROOT / "designs" /
+                                 "adaptive_friction.toml", run_study_fn=sim, log=None)
+        adapt_runs.append(sim.n)
+        adapt_true += abs(sim.angle(dict(rec["chosen"])) - 25.25) <= 0.49
+    assert max(adapt_runs) <= 34 // 4 and min(chain_runs) >= 4 * max(adapt_runs), (chain_runs, adapt_runs)
+    # on these draws: chain 3 of 6, adaptive 4 of 6
+    assert adapt_true >= max(chain_true, n // 2), (adapt_true, chain_true)
