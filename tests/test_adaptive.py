@@ -200,7 +200,7 @@ def test_adaptive_against_the_chain_on_a_test_double(tmp_path, monkeypatch):
     designs/adaptive_friction.toml, each calibrated N times on the same quick-lift double with fresh noise.
     Over 30 replicates (this code with N = 30): chain 34 runs, validated 15/30, chosen point truly in the band
     16/30 (median |error| 0.46 deg); adaptive 8 runs, validated 18/30, truly in the band 22/30 (0.25 deg). At
-    0.9 deg of fill noise a 3-fill validation of a perfect point passes only 71 % of the time, for either."""
+    0.9 deg of fill noise a 3-fill validation of a perfect point passes only 65 % of the time, for either."""
     from seeddem import calibration
     n = 6
     chain_true, adapt_true, chain_runs, adapt_runs = 0, 0, [], []
