@@ -82,9 +82,10 @@ SINGLE_SCENES = ('single_incline.py', 'single_drop.py')
 #: scenes where replicate r at two settings are NOT common random numbers: a fill is chaotic, so seed 1 at a
 #: probe is uncorrelated with seed 1 at the centre (the single-seed tests keep their start orientations)
 NO_CRN_SCENES = ('cylinder_lift.py',)
-#: finite-difference step of mu_s in the lift: 0.08 gave a slope of 2.1 +- 19.8 deg/unit over 3 and 7 fills
-#: (fill sd 2.5 deg), so the lift could not tell the wall part of the friction from mu_s; 0.3 spans the
-#: shift the baseline fit makes when it absorbs cohesion (+0.26 to +0.44) and cuts J's noise by 3.75x
+#: finite-difference step of mu_s in the lift. 0.08 gave a slope of 2.1 +- 19.8 deg/unit over 3 and 7 fills
+#: (fill sd 2.5 deg); that noise, carried into sigma at the shift the baseline fit makes, hid the lift's
+#: residuals (both cohesion cases: "no significant gap"). 0.3 spans that shift (+0.26 to +0.44 when the
+#: incline absorbs cohesion) and cuts J's noise by 3.75x (docs/GAP_DIAGNOSIS_ANALYSIS.md section 6)
 MUS_BULK_STEP = 0.3
 SEED_SEED_PARAMS = ('mus_seed_seed', 'mur_seed_seed', 'e_seed_seed')   # no effect on one seed on a plate
 
