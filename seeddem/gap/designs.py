@@ -16,6 +16,22 @@ DESIGNS = {
             {'id': 'steel', 'conditions': {},
              'observables': ['repose_angle_surface_deg', 'pile_height_mm', 'base_radius_mm']}]},
     },
+    # the suite's design plus the incline in random poses (a seed that can tip or roll): a candidate to make
+    # shape detectable (docs/GAP_DIAGNOSIS_ANALYSIS.md section 6). Measured with `cli levels`: shape's lambda
+    # max 6.9 -> 7.6 only, since 3 random tilts per run scatter by ~10 deg; it needs ~12 tilts per run
+    'synthetic_random': {
+        'incline': {'fixed': {}, 'points': [
+            {'id': 'steel', 'conditions': {'wall_material': 'steel', 'pose': 'flat'},
+             'observables': ['sliding_angle_deg']},
+            {'id': 'steel_random', 'conditions': {'wall_material': 'steel', 'pose': 'random'},
+             'observables': ['sliding_angle_deg']}]},
+        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
+            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
+            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
+        'lift': {'fixed': {'wall_material': 'steel'}, 'points': [
+            {'id': 'steel', 'conditions': {},
+             'observables': ['repose_angle_surface_deg', 'pile_height_mm', 'base_radius_mm']}]},
+    },
     # the CI-sized design: single-seed tests only (seconds per run)
     'single': {
         'incline': {'fixed': {'pose': 'flat'}, 'points': [
