@@ -4,50 +4,29 @@ A design has the observation format's shape without values: {experiment: {"fixed
 [{"id", "conditions", "observables": [names]}]}}. ``gap-synth`` fills it from a truth file.
 """
 
+# the experiment blocks the designs share (read-only: skeleton_rows copies what it uses)
+_INCLINE_STEEL = {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}
+_INCLINE_RANDOM = {'id': 'steel_random', 'conditions': {'wall_material': 'steel', 'pose': 'random'},
+                   'observables': ['sliding_angle_deg']}
+_DROPS = {'fixed': {'wall_material': 'steel'}, 'points': [
+    {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
+    {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]}
+_LIFT_STEEL = {'fixed': {'wall_material': 'steel'}, 'points': [
+    {'id': 'steel', 'conditions': {}, 'observables': ['repose_angle_surface_deg', 'pile_height_mm', 'base_radius_mm']}]}
+_SINGLE_SEED = {'incline': {'fixed': {'pose': 'flat'}, 'points': [_INCLINE_STEEL]}, 'drop': _DROPS}
+
 DESIGNS = {
     # the validation suite: cheap single-seed tests at several conditions + one smoke lift on steel
-    'synthetic': {
-        'incline': {'fixed': {'pose': 'flat'}, 'points': [
-            {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
-        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
-            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
-            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
-        'lift': {'fixed': {'wall_material': 'steel'}, 'points': [
-            {'id': 'steel', 'conditions': {},
-             'observables': ['repose_angle_surface_deg', 'pile_height_mm', 'base_radius_mm']}]},
-    },
+    'synthetic': dict(_SINGLE_SEED, lift=_LIFT_STEEL),
     # the suite's design plus the incline in random poses (a seed that can tip or roll): a candidate to make
     # shape detectable (docs/GAP_DIAGNOSIS_ANALYSIS.md section 6). Measured with `cli levels`: shape's lambda
     # max 6.9 -> 7.6 only, since 3 random tilts per run scatter by ~10 deg; it needs ~12 tilts per run
-    'synthetic_random': {
-        'incline': {'fixed': {}, 'points': [
-            {'id': 'steel', 'conditions': {'wall_material': 'steel', 'pose': 'flat'},
-             'observables': ['sliding_angle_deg']},
-            {'id': 'steel_random', 'conditions': {'wall_material': 'steel', 'pose': 'random'},
-             'observables': ['sliding_angle_deg']}]},
-        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
-            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
-            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
-        'lift': {'fixed': {'wall_material': 'steel'}, 'points': [
-            {'id': 'steel', 'conditions': {},
-             'observables': ['repose_angle_surface_deg', 'pile_height_mm', 'base_radius_mm']}]},
-    },
+    'synthetic_random': dict(_SINGLE_SEED, lift=_LIFT_STEEL,
+                             incline={'fixed': {'pose': 'flat'}, 'points': [_INCLINE_STEEL, _INCLINE_RANDOM]}),
     # the CI-sized design: single-seed tests only (seconds per run)
-    'single': {
-        'incline': {'fixed': {'pose': 'flat'}, 'points': [
-            {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
-        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
-            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
-            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
-    },
+    'single': _SINGLE_SEED,
     # the CI test (tests/test_gap_yade.py): three single-seed points
-    'ci': {
-        'incline': {'fixed': {'pose': 'flat'}, 'points': [
-            {'id': 'steel', 'conditions': {'wall_material': 'steel'}, 'observables': ['sliding_angle_deg']}]},
-        'drop': {'fixed': {'wall_material': 'steel'}, 'points': [
-            {'id': 'h500', 'conditions': {'drop_height': 0.5}, 'observables': ['restitution']},
-            {'id': 'h20', 'conditions': {'drop_height': 0.02}, 'observables': ['restitution']}]},
-    },
+    'ci': _SINGLE_SEED,
 }
 
 
