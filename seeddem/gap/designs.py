@@ -16,13 +16,12 @@ _LIFT_STEEL = {'fixed': {'wall_material': 'steel'}, 'points': [
 _SINGLE_SEED = {'incline': {'fixed': {'pose': 'flat'}, 'points': [_INCLINE_STEEL]}, 'drop': _DROPS}
 
 DESIGNS = {
-    # the validation suite: cheap single-seed tests at several conditions + one smoke lift on steel
-    'synthetic': dict(_SINGLE_SEED, lift=_LIFT_STEEL),
-    # the suite's design plus the incline in random poses (a seed that can tip or roll): a candidate to make
-    # shape detectable (docs/GAP_DIAGNOSIS_ANALYSIS.md section 6). Measured with `cli levels`: shape's lambda
-    # max 6.9 -> 7.6 only, since 3 random tilts per run scatter by ~10 deg; it needs ~12 tilts per run
-    'synthetic_random': dict(_SINGLE_SEED, lift=_LIFT_STEEL,
-                             incline={'fixed': {'pose': 'flat'}, 'points': [_INCLINE_STEEL, _INCLINE_RANDOM]}),
+    # the validation suite: cheap single-seed tests at several conditions (the incline flat and in random
+    # poses) + one smoke lift on steel. The random-pose incline (12 tilts per run: effects.CONDITION_FIXED)
+    # is what makes shape detectable: lambda 6.9 without it, 34.5 with it at level 2 (docs/
+    # GAP_DIAGNOSIS_ANALYSIS.md section 6)
+    'synthetic': dict(_SINGLE_SEED, lift=_LIFT_STEEL,
+                      incline={'fixed': {'pose': 'flat'}, 'points': [_INCLINE_STEEL, _INCLINE_RANDOM]}),
     # the CI-sized design: single-seed tests only (seconds per run)
     'single': _SINGLE_SEED,
     # the CI test (tests/test_gap_yade.py): three single-seed points

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from . import diagnose as D
-from .effects import EFFECTS, EXPERIMENTS, NO_CRN_SCENES, SCENE_FIXED
+from .effects import EFFECTS, EXPERIMENTS, NO_CRN_SCENES, fixed_settings
 
 LAMBDA_DETECT = 20.7
 LAMBDA_HIGH = 60.0
@@ -54,7 +54,7 @@ def expected_se(rows, table, truth):
         if scene in NO_CRN_SCENES:
             se[i] = float(stated.get(r.observable, nz)) if R == 1 else math.sqrt(sd * sd + nz * nz) / math.sqrt(R)
         else:
-            n_o = int(SCENE_FIXED[scene].get('n_orientations', 1))
+            n_o = int(fixed_settings(scene, r.conditions).get('n_orientations', 1))
             se[i] = math.sqrt(n_o * sd * sd + nz * nz) / math.sqrt(n_o * R)
     return se
 
@@ -118,22 +118,46 @@ def rule_levels(table, rows, truth, effect):
     return out
 
 
-#: experiments that might see an effect the design cannot (named in the report as suggestions: the rule has
-#: no model-side runs of them, so it cannot say whether they would reach LAMBDA_DETECT)
+#: experiments that might see an effect the design cannot: (experiment, condition, value) or None when no
+#: design point stands for it, and the text. A suggestion the design already holds is not made: the rule has
+#: then measured it, and the hint says the design's experiments do not see the effect
 SUGGEST = {
-    'rolling_resistance': 'the incline in random poses (pose = random: a seed that can roll meets mu_r) or a '
-                          'second lift speed',
-    'shape': 'the incline in random poses (pose = random: a rounder seed tips and rolls)',
-    'size_dispersion': 'more lift fills, or a size-sensitive observable (the mass poured, the pile volume)',
-    'moisture_cohesion': 'drops from more heights (bridges take a fixed energy: low drops lose more)',
-    'wall_friction': 'the lift or the incline on a second wall material (the wall part of the friction then '
-                     'separates from the seed-seed part)',
+    'rolling_resistance': [(('incline', 'pose', 'random'), 'the incline in random poses (pose = random: a seed '
+                                                           'that can roll meets mu_r)'),
+                           (None, 'a second lift speed')],
+    'shape': [(('incline', 'pose', 'random'), 'the incline in random poses (pose = random: a rounder seed tips '
+                                              'and rolls)')],
+    'size_dispersion': [(None, 'more lift fills, or a size-sensitive observable (the mass poured, the pile '
+                               'volume)')],
+    'moisture_cohesion': [(None, 'drops from more heights (bridges take a fixed energy: low drops lose more)')],
+    'wall_friction': [(None, 'the lift or the incline on a second wall material (the wall part of the friction '
+                             'then separates from the seed-seed part)')],
 }
+
+
+def _in_design(rows, where):
+    exp, key, value = where
+    return any(r.experiment == exp and r.conditions.get(key) == value for r in rows)
+
+
+def suggestions(effect, rows):
+    """(untested suggestions, suggestions the design already holds) for an effect the design cannot see."""
+    todo, held = [], []
+    for where, text in SUGGEST.get(effect, ()):
+        (held if where is not None and _in_design(rows, where) else todo).append(text)
+    return todo, held
 
 
 def fills_hint(table, rows, truth, effect, levels):
     N, text = _fills_hint(table, rows, truth, effect, levels)
-    return N, text + ('; untested suggestion: %s' % SUGGEST[effect] if N is None and effect in SUGGEST else '')
+    if N is not None:
+        return N, text
+    todo, held = suggestions(effect, rows)
+    if held:
+        text += '; in the design already and not enough: %s' % '; '.join(held)
+    if todo:
+        text += '; untested suggestion: %s' % ' or '.join(todo)
+    return N, text
 
 
 def _fills_hint(table, rows, truth, effect, levels):

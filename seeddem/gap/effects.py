@@ -138,6 +138,21 @@ SCENE_FIXED = {
     'cylinder_lift.py': {'fidelity': 'smoke', 'n_seeds': 150},   # smoke tier (fit4, modulus x 0.001,
                                                                    # lift 0.05 m/s) with 150 seeds (cost; 100 seeds: too small a pile for the image estimator)
 }
+# settings that depend on a point's conditions. The incline in random poses: a seed either tips (1-12 deg)
+# or slides (~27 deg), so 3 tilts per run scatter by ~10 deg and hide even the rounder clumps (shape's
+# lambda 7.6 at 3 tilts, docs/GAP_DIAGNOSIS_ANALYSIS.md section 6); 12 tilts per run, still seconds
+CONDITION_FIXED = {('single_incline.py', 'pose', 'random'): {'n_orientations': 12}}
+
+
+def fixed_settings(scene, conditions):
+    """The model's fixed settings of one run: SCENE_FIXED, then what the point's conditions ask for."""
+    P = dict(SCENE_FIXED[scene])
+    for (sc, key, value), extra in CONDITION_FIXED.items():
+        if sc == scene and conditions.get(key) == value:
+            P.update(extra)
+    return P
+
+
 BASE_OFF = {'mur_seed_seed': 0.0, 'mur_seed_wall': 0.0, 'law': 'hertz_mindlin', 'restitution_basis': 'edem'}
 
 #: replicate runs per setting on the model side: (centre, finite-difference, effect probe). Single-seed tests

@@ -27,7 +27,8 @@ import numpy as np
 
 from ..study import run_study
 from . import diagnose as D
-from .effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SCENE_FIXED, SINGLE_SCENES
+from .effects import (BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SCENE_FIXED, SINGLE_SCENES,
+                      fixed_settings)
 
 DEFAULT_CACHE = Path('results/gap/_runs')
 TRUTH_SEED_BASE = 100000     # truth runs (gap-synth) use seeds from here up; the model side never reads them
@@ -44,7 +45,7 @@ def thetas_for(model, rows):
 def scene_params(exp, conditions, theta, thetas, model, effect=None, overrides=None, seed=1):
     """Scene parameters of one run. theta: {name: value} (missing names: their start value)."""
     scene = EXPERIMENTS[exp]['scene']
-    P = dict(SCENE_FIXED[scene])
+    P = fixed_settings(scene, conditions)
     P.update(BASE_OFF)
     P.update(MODELS[model]['fixed'])
     for k, v in conditions.items():
