@@ -392,7 +392,7 @@ def _rule_table(d):
     th = SimpleNamespace(name='p', scale=1.0, start=0.0)
     eff = {'moisture_cohesion': {'levels': [0.1], 'delta': np.array([[d], [-d]])}}
     table = dict(f0=np.zeros(2), thetas=[th], J=np.ones((2, 1)), sim_sd=np.zeros(2), R0=np.ones(2),
-                 Rp=np.ones(2), noise_corr=np.eye(2), effects=eff)
+                 Rp=np.ones(2), noise_corr=np.eye(2), effects=eff, lift_row=np.ones(2, bool))
     rows = [simulate_row('lift', o) for o in ('pile_height_mm', 'base_radius_mm')]
     truth = {'replicates': {'lift': 1}, 'noise': {'pile_height_mm': 1.0, 'base_radius_mm': 1.0},
              'stated_sd': {'pile_height_mm': 1.0, 'base_radius_mm': 1.0}}
@@ -414,6 +414,31 @@ def test_noncentrality_is_the_compensated_signature_squared():
     # a signature the baseline can mimic (both rows alike) adds nothing
     table['effects']['moisture_cohesion']['delta'] = np.array([[10.0], [10.0]])
     assert detect.noncentrality(table, se, 'moisture_cohesion', [0.1]) == pytest.approx([0.0], abs=1e-9)
+
+
+def test_noncentrality_of_a_pure_noise_signature_is_zero_on_average():
+    """A lift signature is a difference of fill means: its own noise must not read as an effect. With no effect
+    at all (the probe differs from the centre by fill noise only) the rule's unclipped lambda averages 0, at the
+    probe level and beyond it (where the noise grows with (s / p)^2); the square alone averages tr(A S A^T) > 0."""
+    from seeddem.gap import detect
+    table, rows, truth = _rule_table(0.0)
+    table.update(sim_sd=np.full(2, 2.0), R0=np.full(2, 8.0), Rp=np.full(2, 4.0))
+    se = detect.expected_se(rows, table, truth)
+    s_diff = 2.0 * np.sqrt(1 / 8 + 1 / 4)                     # sd of (probe mean - centre mean)
+    rng = np.random.default_rng(5)
+    lam, raw, clipped = [], [], []
+    for _ in range(4000):
+        table['effects']['moisture_cohesion']['delta'] = rng.normal(0, s_diff, (2, 1))
+        lam.append(detect.noncentrality(table, se, 'moisture_cohesion', [0.1, 0.2], clip=False))
+        clipped.append(detect.noncentrality(table, se, 'moisture_cohesion', [0.1, 0.2]))
+        table['lift_row'] = np.zeros(2, bool)                 # the same signature without the correction
+        raw.append(detect.noncentrality(table, se, 'moisture_cohesion', [0.1, 0.2], clip=False))
+        table['lift_row'] = np.ones(2, bool)
+    lam, raw, clipped = np.array(lam), np.array(raw), np.array(clipped)
+    se_mean = raw.std(axis=0) / np.sqrt(len(raw))
+    assert np.all(np.abs(lam.mean(axis=0)) < 4 * se_mean), (lam.mean(axis=0), se_mean)
+    assert raw.mean(axis=0)[0] > 10 * se_mean[0] and raw.mean(axis=0)[1] == pytest.approx(4 * raw.mean(axis=0)[0], rel=0.01)
+    assert np.all(clipped >= 0) and np.all(clipped == np.maximum(lam, 0))
 
 
 def test_rule_levels_smallest_detectable_and_high():

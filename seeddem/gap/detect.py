@@ -7,11 +7,17 @@ surrogate: centre, finite differences, effect probes, the pooled run noise) and 
 (which experiments, the measurement noise, the replicates: a truth file without its effects), never from truth
 data:
 
-    lambda(s) = | (I - P) W g(s) |^2
+    lambda(s) = | (I - P) W g(s) |^2  -  (s / p)^2 tr( (I - P) W S W^T (I - P)^T )
 
 W the whitener of the total covariance the diagnosis uses (expected measurement se + model noise), g(s) the
 effect's surrogate signature at level s and P the projector onto what the pinned baseline parameters can absorb.
-It is the chi2 the effect adds to the baseline fit's expectation when nothing else is wrong.
+It is the chi2 the effect adds to the baseline fit's expectation when nothing else is wrong. The second term
+removes the bias of the first: a lift signature is a difference of fill means (no common random numbers), so
+|.|^2 of it carries the expected square of that difference's own noise S (the lift rows' model noise, p the
+lift probe level; the signature is linear through 0, g(s) = (s / p) g(p) there). Without it a signature of
+pure fill noise reads as lambda ~ 5 at the top of size_dispersion's range, and the rule called size_dispersion
+detectable (lambda 22.1) where the truth data's chi2 showed only ~1-2 above the null's
+(docs/GAP_DIAGNOSIS_ANALYSIS.md section 7). Single-seed signatures have common random numbers: no term.
 
 Fixed thresholds (never tuned per case):
   LAMBDA_DETECT = 20.7: 90 % power of the baseline chi2 test at alpha 0.01 on 4 dof (6 observables, 2 baseline
@@ -59,7 +65,7 @@ def expected_se(rows, table, truth):
     return se
 
 
-def noncentrality(table, se, effect, levels, keep=None):
+def noncentrality(table, se, effect, levels, keep=None, clip=True):
     """lambda(s) of one effect at each of levels (see the module doc). table: simulate.model_table's output,
     se: expected_se. Rows whose signature is unknown (a failed probe) take no part, as in diagnose."""
     keep = ~np.isnan(table['f0']) if keep is None else keep
@@ -77,7 +83,27 @@ def noncentrality(table, se, effect, levels, keep=None):
     ident = D.identifiability(Js, [t.name for t in table['thetas']])
     P = D.projector_out(Js, ident['V'], ident['pinned'])
     g = D.effect_curve(E['levels'], np.where(known[:, None], delta, 0.0))
-    return np.array([float(np.sum((P @ (W @ g(s)[known])) ** 2)) for s in levels])
+    bias = signature_noise(table, keep, known, P @ W, effect)
+    lam = np.array([float(np.sum((P @ (W @ g(s)[known])) ** 2)) - bias(s) for s in levels])
+    # the unbiased estimate falls below 0 where the signature is all noise: the non-centrality is then 0
+    return np.maximum(lam, 0.0) if clip else lam
+
+
+def signature_noise(table, keep, known, A, effect):
+    """s -> E |A n(s)|^2 for the noise n(s) of the lift rows' signature at level s: n(p) has the covariance of
+    (mean of Rp probe fills - mean of R0 centre fills), corr * sd sd^T (1/R0 + 1/Rp) (the pooled fill noise),
+    and n(s) = (s / p) n(p) with p the effect's lift probe level. 0 when the lift has no probe."""
+    lift_probes = EFFECTS[effect].lift_probes
+    lift = np.asarray(table['lift_row'], bool)[keep][known]
+    if not lift_probes or not lift.any():
+        return lambda s: 0.0
+    sd = D.total_sigma(np.zeros(int(known.sum())), table['sim_sd'][keep][known], table['R0'][keep][known],
+                       table['Rp'][keep][known])
+    sd = np.where(lift, sd, 0.0)
+    S = table['noise_corr'][np.ix_(keep, keep)][np.ix_(known, known)] * np.outer(sd, sd)
+    t = float(np.trace(A @ S @ A.T))
+    p = float(lift_probes[-1])
+    return lambda s: t * (float(s) / p) ** 2
 
 
 def _first(levels, lam, thr):

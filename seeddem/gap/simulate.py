@@ -183,7 +183,8 @@ def model_table(rows, model, sim, effects=None):
       (0 where common random numbers hold), noise_corr (n, n) correlation of the run noise between rows,
       noise_dof (n,) degrees of freedom of sim_sd, noise_groups (n,) replicate groups pooled,
       effects: {name: {'levels': [...], 'delta': (n, L) signature at each level (NaN: unknown, its probe
-      failed), 'R': replicates}}, thetas, theta0, n_runs."""
+      failed), 'R': replicates}}, lift_row (n,) True where the row's scene has no common random numbers
+      (the lift), thetas, theta0, n_runs."""
     thetas = thetas_for(model, rows)
     effects = list(EFFECTS) if effects is None else list(effects)
     groups = point_groups(rows)
@@ -331,6 +332,7 @@ def model_table(rows, model, sim, effects=None):
                     D_[i, still] = ys[-1] + slope * (lv[still] - xs[-1])
     Rp = np.where(np.isinf(Rp), [REPLICATES[EXPERIMENTS[r.experiment]['scene']][2] for r in rows], Rp)
     return {'f0': f0, 'sim_sd': sd, 'R0': R0, 'Rp': np.maximum(Rp, 1.0), 'J': J, 'J_sd': J_sd, 'Rfd': Rfd,
+            'lift_row': np.array([EXPERIMENTS[r.experiment]['scene'] in NO_CRN_SCENES for r in rows]),
             'noise_corr': corr, 'noise_dof': dof, 'noise_groups': ngroups, 'effects': eff, 'thetas': thetas,
             'theta0': np.array([t.start for t in thetas]), 'missing': missing, 'n_requests': len(reqs),
             'n_unique_runs': len({_run_name(x, P) for x, P in reqs})}
