@@ -150,14 +150,18 @@ def rule_levels(table, rows, truth, effect):
 SUGGEST = {
     'rolling_resistance': [(('incline', 'pose', 'random'), 'the incline in random poses (pose = random: a seed '
                                                            'that can roll meets mu_r)'),
-                           (None, 'a second lift speed')],
+                           (None, 'a second lift speed (the quick lift does not see it either: mu_r 0.12 moved '
+                                  'the surface angle by 0.0 deg over 2 paired fills, results/screen-quick-mur-wall)')],
     'shape': [(('incline', 'pose', 'random'), 'the incline in random poses (pose = random: a rounder seed tips '
                                               'and rolls)')],
     'size_dispersion': [(None, 'more lift fills, or a size-sensitive observable (the mass poured, the pile '
                                'volume)')],
     'moisture_cohesion': [(None, 'drops from more heights (bridges take a fixed energy: low drops lose more)')],
-    'wall_friction': [(None, 'the lift or the incline on a second wall material (the wall part of the friction '
-                             'then separates from the seed-seed part)')],
+    'wall_friction': [(None, 'the lift at the quick tier (1000 seeds; about 9 CPU-min a fill): dmus_wall 0.4 '
+                             'widened the base by 3.0 mm and raised the pile by 1.0 mm over 2 paired fills (the '
+                             'surface angle by 0.5 deg), but mu_s seed-seed also widens and raises it (quick PB: '
+                             '+2.1 and +1.8 mm per +0.12), so whether it separates is not measured '
+                             '(results/screen-quick-mur-wall); or the incline on a second wall material')],
 }
 
 
