@@ -19,7 +19,7 @@ DESIGNS = {
     # the validation suite: cheap single-seed tests at several conditions (the incline flat and in random
     # poses) + one smoke lift on steel. The random-pose incline (12 tilts per run: effects.CONDITION_FIXED)
     # is what makes shape detectable: lambda 6.9 without it, 34.5 with it at level 2 (docs/
-    # GAP_DIAGNOSIS_ANALYSIS.md section 6)
+    # GAP_DIAGNOSIS_ANALYSIS.md section 7)
     'synthetic': dict(_SINGLE_SEED, lift=_LIFT_STEEL,
                       incline={'fixed': {'pose': 'flat'}, 'points': [_INCLINE_STEEL, _INCLINE_RANDOM]}),
     # the CI-sized design: single-seed tests only (seconds per run)

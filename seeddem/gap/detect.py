@@ -16,12 +16,13 @@ removes the bias of the first: a lift signature is a difference of fill means (n
 |.|^2 of it carries the expected square of that difference's own noise S (the lift rows' model noise, p the
 lift probe level; the signature is linear through 0, g(s) = (s / p) g(p) there). Without it a signature of
 pure fill noise reads as lambda ~ 5 at the top of size_dispersion's range, and the rule called size_dispersion
-detectable (lambda 22.1) where the truth data's chi2 showed only ~1-2 above the null's
+detectable (lambda 22.1) where the truth data's chi2 came out only ~2-4 above the null's
 (docs/GAP_DIAGNOSIS_ANALYSIS.md section 7). Single-seed signatures have common random numbers: no term.
 
 Fixed thresholds (never tuned per case):
   LAMBDA_DETECT = 20.7: 90 % power of the baseline chi2 test at alpha 0.01 on 4 dof (6 observables, 2 baseline
-                  parameters: the synthetic design)
+                  parameters: the synthetic design before its random-pose incline point; with it, 5 dof, the same
+                  power needs 22.0. The threshold stays fixed: no suite level lies between the two)
   LAMBDA_HIGH = 60
 An effect whose lambda stays below LAMBDA_DETECT over its whole range is "not detectable on this design": the
 suite reports it as its own class (not a miss), with the number of lift fills per point that would make it
