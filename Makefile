@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: archive restore adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -25,6 +25,8 @@ help:
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
 	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
+	@echo "make archive STUDY="results/a results/b" TO=archive/name - pack a study's finished runs for git"
+	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
 	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
 
 setup:
@@ -136,6 +138,16 @@ clean:
 # Runs at scale (issue 7): every study target runs through the run catalogue (results/catalogue.sqlite,
 # seeddem/catalogue.py); RUNNER=local|dask|batch, SCHEDULER=tcp://host:8786 and THREADS= reach every study
 # target through the environment (seeddem/study.py reads them).
+# Run archive (seeddem/archive.py): a long study outlives a session and its machine; its finished runs packed
+# into archive/<name>/ (committed) resume it elsewhere: `make restore FROM=archive/<name>`, then the study target.
+archive: setup
+	@test -n "$(STUDY)" -a -n "$(TO)" || { echo "usage: make archive STUDY=\"results/study ...\" TO=archive/name"; exit 2; }
+	$(PY) -m seeddem.archive pack $(STUDY) --to $(TO)
+
+restore: setup
+	@test -n "$(FROM)" || { echo "usage: make restore FROM=archive/name"; exit 2; }
+	$(PY) -m seeddem.archive restore $(FROM)
+
 status: setup
 	@$(PY) -m seeddem.catalogue status $(if $(STUDY),--study $(STUDY)) $(if $(ALL),--all)
 

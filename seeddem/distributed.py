@@ -23,7 +23,7 @@ import tempfile
 from pathlib import Path
 
 from . import PROJECT_ROOT
-from .io import atomic_write_bytes, atomic_write_json
+from .io import atomic_write_bytes, atomic_write_json, rewrite_strings as _rewrite
 from .runner import RunResult
 
 MAX_FILE_BYTES = 64 * 2**20
@@ -80,16 +80,6 @@ def _task():
         import importlib
         return importlib.import_module("seeddem.distributed").remote_run(script, params, threads, timeout)
     return seeddem_run
-
-
-def _rewrite(obj, old, new):
-    if isinstance(obj, str):
-        return obj.replace(old, new) if old in obj else obj
-    if isinstance(obj, dict):
-        return {k: _rewrite(v, old, new) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_rewrite(v, old, new) for v in obj]
-    return obj
 
 
 def run_on_dask(client, script, params, workdir, threads=1, timeout=None, code=None, name="run", key=None):

@@ -44,3 +44,15 @@ def atomic_write_json(path, obj):
 def atomic_savefig(fig, path, **kw):
     """Save a matplotlib figure atomically (the format from the path's suffix, kept on the temporary file)."""
     return _write_then_rename(path, lambda tmp: fig.savefig(tmp, **kw), Path(path).suffix)
+
+
+def rewrite_strings(obj, old, new):
+    """``obj`` (parsed JSON) with ``old`` replaced by ``new`` in every string: a result moved between run
+    directories keeps its file paths right."""
+    if isinstance(obj, str):
+        return obj.replace(old, new) if old in obj else obj
+    if isinstance(obj, dict):
+        return {k: rewrite_strings(v, old, new) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [rewrite_strings(v, old, new) for v in obj]
+    return obj

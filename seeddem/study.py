@@ -34,7 +34,7 @@ from pathlib import Path
 
 from . import catalogue as catmod
 from .errors import InputError
-from .io import atomic_write_json, atomic_write_text
+from .io import atomic_write_json, atomic_write_text, rewrite_strings
 from .runner import RunResult, fault_kind, retryable, run_scene, validate_params
 
 
@@ -338,8 +338,7 @@ def _copy_result(src, dst, data):
             tmp = dst / f".{f.name}.copy"
             shutil.copyfile(f, tmp)
             os.replace(tmp, dst / f.name)
-    from .distributed import _rewrite
-    data = dict(_rewrite(data, str(src.resolve()), str(dst.resolve())), reused_from=str(src))
+    data = dict(rewrite_strings(data, str(src.resolve()), str(dst.resolve())), reused_from=str(src))
     atomic_write_json(dst / "result.json", data)
     return data
 

@@ -1,5 +1,6 @@
 """Studies at scale against real YADE (issue 7): a SIGKILLed runner resumes without losing or double-counting
-a run, the Dask runner gives the local runner's results, every injected fault is recorded with its reason
+a run, the Dask runner gives the local runner's results, a study packed into an archive and restored into a fresh
+catalogue (another checkout) is reused, not simulated again, every injected fault is recorded with its reason
 while the rest of the study completes, and yade-batch runs the same table.
 
 The study: 6 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 3 orientations
@@ -40,7 +41,8 @@ def baseline(tmp_path_factory):
     t0 = time.time()
     res = run_study(SCENE, drop_runs(), d / "study", jobs=1, timeout=300, catalogue=d / "cat.sqlite", log=None)
     assert all(r.ok for r in res.values()), {n: r.reason for n, r in res.items() if not r.ok}
-    return {"table": study_table(res, COLUMNS), "results": res, "wall": time.time() - t0}
+    return {"table": study_table(res, COLUMNS), "results": res, "wall": time.time() - t0, "study": d / "study",
+            "catalogue": d / "cat.sqlite"}
 
 
 def _start_runner(study, runs_file, cat, log):
@@ -191,3 +193,19 @@ def test_yade_batch_runs_the_study_table_with_the_same_results(tmp_path, baselin
     assert (tmp_path / "study" / "batch.table").read_text().count("'smoke'") == 2
     rows = Catalogue(tmp_path / "cat.sqlite").study_rows((tmp_path / "study").resolve())
     assert {r["runner"] for r in rows} == {"batch"}
+
+
+@requires_yade
+def test_archived_study_restored_elsewhere_is_reused_not_rerun(tmp_path, baseline):
+    """The baseline's 6 real runs packed, then restored into a fresh catalogue as another checkout would:
+    the same study there simulates nothing and gives the same table."""
+    from seeddem import archive
+    arch = tmp_path / "archive"
+    assert archive.pack([baseline["study"]], arch, baseline["catalogue"], log=None) == (N_RUNS, 0)
+    db = tmp_path / "cat.sqlite"
+    out = archive.restore([arch], db, dest=tmp_path / "restored", log=None)
+    assert len(out["restored"]) == N_RUNS and not out["stale"]
+    res = run_study(SCENE, drop_runs(), tmp_path / "study", jobs=1, timeout=300, catalogue=db, log=None)
+    assert study_table(res, COLUMNS) == baseline["table"]
+    cat = Catalogue(db)
+    assert all(cat.attempts(r["key"]) == [] for r in cat.study_rows((tmp_path / "study").resolve()))

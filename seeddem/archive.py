@@ -1,0 +1,183 @@
+"""Run archive: finished runs packed into a directory git can carry, and restored into a run catalogue.
+
+    python -m seeddem.archive pack STUDY_DIR [STUDY_DIR ...] --to archive/NAME    (make archive STUDY=... TO=...)
+    python -m seeddem.archive restore archive/NAME [...]                          (make restore FROM=archive/NAME)
+
+Why: ``results/`` is not in git, and a long study (paper 1's chain at ``quick``, ~5 CPU-h) outlives a
+session, whose machine need not be the next one's. Packing a study's finished runs into ``archive/`` and
+committing them lets another checkout, on another machine, resume the study where it stopped.
+
+One archived run is ``archive/NAME/<key>/``: ``run.json`` (the catalogue's record of it: scene, every
+determining parameter, tier, seed, template hash, code and YADE versions, wall time, host, when it ran and
+which study runs used it) and its result files (``result.json``, the fill ``*_fill.npz`` and the other
+files the scene wrote, the run directory's absolute path replaced by ``@RUN@``; logs are left out).
+
+``restore`` recomputes every archived run's key from its parameters with *this* checkout's scene code,
+templates and YADE. Only a run whose key is unchanged is restored: its files go to
+``results/restored/<key>/`` and the catalogue records it as done (note ``restored from ...``), so any study
+that asks for that key reuses it (``seeddem.study``) instead of simulating. A run whose key changed (the
+scene code, a template or YADE differs) is not restored, and the report says which component differs.
+Failed runs are never archived: a study re-runs them.
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from . import RESULTS_DIR
+from . import catalogue as catmod
+from .errors import InputError
+from .io import atomic_write_bytes, atomic_write_json, rewrite_strings
+
+RUN_TOKEN = "@RUN@"
+SKIP_FILES = ("yade.log", "key.txt")
+# catalogue columns that describe where and when a run was made (the rest is in the key's components)
+_ROW_FIELDS = ("key", "scene", "tier", "seed", "template_hash", "code_version", "yade_version", "wall_time_s",
+               "host", "runner", "started_at", "finished_at", "attempts")
+
+
+def _copy_run_files(src, dst, old, new):
+    """Every file of run directory ``src`` into ``dst`` (logs and key.txt left out), JSON files with the
+    path ``old`` replaced by ``new``; result.json last, so a half-copied run has no result."""
+    dst.mkdir(parents=True, exist_ok=True)
+    files = sorted((f for f in src.iterdir() if f.is_file() and f.name not in SKIP_FILES
+                    and not f.name.startswith(".") and not f.name.endswith(".log")),
+                   key=lambda f: f.name == "result.json")
+    for f in files:
+        data = f.read_bytes()
+        if f.suffix == ".json":
+            try:
+                data = (json.dumps(rewrite_strings(json.loads(data), old, new), indent=1, sort_keys=True) + "\n").encode()
+            except ValueError:
+                pass
+        atomic_write_bytes(dst / f.name, data)
+    return [f.name for f in files]
+
+
+def done_runs(cat, study_dirs):
+    """{key: (catalogue row, [(study, name), ...])} of every done run of the given study directories."""
+    out = {}
+    for sd in study_dirs:
+        sid = str(Path(sd).resolve())
+        if sid not in cat.studies():
+            raise InputError("study", f"{sd} is not in the catalogue {cat.path} (accepted: a study directory "
+                             f"that has run, e.g. one of: {', '.join(cat.studies()[:5]) or 'none yet'})")
+        for row in cat.study_rows(sid):
+            if row["status"] != "done" or not row["result_path"] or not Path(row["result_path"]).exists():
+                continue
+            out.setdefault(row["key"], (row, []))[1].append((os.path.relpath(sid, RESULTS_DIR.parent), row["name"]))
+    return out
+
+
+def pack(study_dirs, to, catalogue=None, log=sys.stderr):
+    """Copy every done run of ``study_dirs`` into ``to/<key>/``; runs already there are kept. Returns
+    (number packed now, number already in the archive)."""
+    cat = catmod.Catalogue(catalogue)
+    to = Path(to)
+    new = old = 0
+    for key, (row, uses) in sorted(done_runs(cat, study_dirs).items()):
+        dst = to / key
+        if (dst / "run.json").exists():
+            rec = json.loads((dst / "run.json").read_text())
+            used = sorted({tuple(u) for u in rec.get("used_by", [])} | set(uses))
+            if used != [tuple(u) for u in rec.get("used_by", [])]:
+                rec["used_by"] = [list(u) for u in used]
+                atomic_write_json(dst / "run.json", rec)
+            old += 1
+            continue
+        src = Path(row["result_path"]).parent
+        files = _copy_run_files(src, dst, str(src.resolve()), RUN_TOKEN)
+        rec = {k: row[k] for k in _ROW_FIELDS}
+        rec.update(script=Path(row["script"]).name, params=json.loads(row["params_json"]),
+                   used_by=sorted([list(u) for u in uses]), files=files, packed_at=time.time())
+        atomic_write_json(dst / "run.json", rec)      # last: a run without run.json is not archived
+        new += 1
+    if log:
+        print(f"archive {to}: {new} run(s) packed, {old} already there", file=log, flush=True)
+    return new, old
+
+
+def _differs(rec, comp):
+    why = []
+    if rec["code_version"] != comp["code"]:
+        why.append(f"scene code {rec['code_version']} -> {comp['code']}")
+    if rec["template_hash"] != comp["template"]:
+        why.append(f"template {rec['template_hash']} -> {comp['template']}")
+    if rec["yade_version"] != comp["yade"]:
+        why.append(f"{rec['yade_version']} -> {comp['yade']}")
+    return "; ".join(why) or "parameters"
+
+
+def restore(archives, catalogue=None, dest=None, log=sys.stderr):
+    """Enter every archived run whose key this checkout reproduces into the catalogue as done.
+    Returns {"restored": [...], "present": [...], "stale": [(key, why), ...]}."""
+    cat = catmod.Catalogue(catalogue)
+    dest = Path(dest) if dest else RESULTS_DIR / "restored"
+    out = {"restored": [], "present": [], "stale": []}
+    for arch in archives:
+        arch = Path(arch)
+        if not arch.is_dir():
+            raise InputError("archive", f"{arch} is not a directory (accepted: a directory written by "
+                             f"`python -m seeddem.archive pack`, e.g. archive/calibration-quick)")
+        for d in sorted(p for p in arch.iterdir() if (p / "run.json").exists()):
+            rec = json.loads((d / "run.json").read_text())
+            key, comp = catmod.run_key(rec["script"], rec["params"])
+            if key != rec["key"]:
+                out["stale"].append((rec["key"], _differs(rec, comp)))
+                continue
+            row = cat.get(key)
+            if row and row["status"] == "done" and row["result_path"] and Path(row["result_path"]).exists():
+                out["present"].append(key)
+                continue
+            wd = dest / key
+            _copy_run_files(d, wd, RUN_TOKEN, str(wd.resolve()))
+            study, name = rec["used_by"][0] if rec.get("used_by") else (str(arch), key)
+            cat.register(str(dest.resolve()), key, key, catmod.resolve_script(rec["script"]), rec["params"],
+                         comp, wd)
+            note = (f"restored from {arch} (made on {rec.get('host')} "
+                    f"{time.strftime('%Y-%m-%d %H:%M', time.gmtime(rec.get('finished_at') or 0))} UTC "
+                    f"for {study}/{name})")
+            with cat.tx() as c:
+                c.execute("UPDATE runs SET status='done', reason='', fault='', attempts=?, host=?, runner=?, "
+                          "started_at=?, finished_at=?, wall_time_s=?, workdir=?, result_path=?, log_path=NULL, "
+                          "note=? WHERE key=?",
+                          (rec.get("attempts") or 1, rec.get("host"), rec.get("runner"), rec.get("started_at"),
+                           rec.get("finished_at"), rec.get("wall_time_s"), str(wd), str(wd / "result.json"),
+                           note, key))
+            out["restored"].append(key)
+    if log:
+        print(f"restore: {len(out['restored'])} run(s) restored, {len(out['present'])} already in the catalogue, "
+              f"{len(out['stale'])} not restored (this checkout would not make them)", file=log, flush=True)
+        for key, why in out["stale"]:
+            print(f"  not restored {key}: {why}", file=log, flush=True)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m seeddem.archive", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("pack", help="copy the done runs of study directories into an archive directory")
+    p.add_argument("studies", nargs="+", help="study directories (e.g. results/calibration-quick/pb)")
+    p.add_argument("--to", required=True, help="archive directory (e.g. archive/calibration-quick)")
+    r = sub.add_parser("restore", help="enter an archive's runs into the catalogue where this "
+                                       "checkout gives them the same key")
+    r.add_argument("archives", nargs="+")
+    for s in (p, r):
+        s.add_argument("--db", default=None, help="catalogue file (default results/catalogue.sqlite)")
+    a = ap.parse_args(argv)
+    try:
+        if a.cmd == "pack":
+            pack(a.studies, a.to, a.db)
+        else:
+            restore(a.archives, a.db)
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""The run archive (seeddem.archive) without YADE: a done run packed in one checkout's catalogue is reused by
+a study in a fresh catalogue after restore, with its paths rewritten and no new attempt; a run whose key
+the current code would not reproduce is not restored; failed runs are not packed; bad input is named.
+The YADE-driven round trip is in tests/test_study_yade.py."""
+import json
+
+import pytest
+
+from seeddem import archive, runner, study
+from seeddem import catalogue as C
+from seeddem.errors import InputError
+from seeddem.io import atomic_write_json
+
+SCENE = "single_drop.py"
+
+
+def _done_run(tmp_path, db, name, seed, value):
+    """A run of study s1 finished as the runner leaves it (result file, catalogue row), without simulating."""
+    runs = [(name, {"fidelity": "smoke", "seed": seed, "n_orientations": 2})]
+    r = study.prepare_runs(SCENE, runs, tmp_path / "s1")[0]
+    cat = C.Catalogue(db)
+    cat.register((tmp_path / "s1").resolve(), name, r.key, r.script, r.full, r.comp, r.wd)
+    cat.claim(r.key, C.this_owner(), "local")
+    atomic_write_json(r.wd / "result.json", {"status": "done", "e_rebound_mean": value, "wall_time_s": 7.0,
+                                             "params": {"output": str((r.wd / "result.json").resolve())}})
+    (r.wd / "extra.json").write_text(json.dumps({"fill": str(r.wd.resolve() / "f_fill.npz")}))
+    (r.wd / "yade.log").write_text("log\n")
+    cat.finish(r.key, C.this_owner(), "done", "", "", 7.0, r.wd, r.wd / "yade.log")
+    return runs, r
+
+
+@pytest.fixture
+def no_yade(tmp_path, monkeypatch):
+    """YADE pointed at a missing binary: any run that is not reused fails with 'cannot start'."""
+    monkeypatch.setattr(runner, "YADE", str(tmp_path / "no-yade"))
+    monkeypatch.setattr(runner, "_SETPRIV", None)
+    monkeypatch.setattr(C, "_YADE_VERSION", {})
+
+
+def test_a_packed_run_is_reused_after_restore_into_a_fresh_catalogue(tmp_path, no_yade):
+    db1, db2 = tmp_path / "cat1.sqlite", tmp_path / "cat2.sqlite"
+    runs, r = _done_run(tmp_path, db1, "a", 1, 0.42)
+    # a failed run of the same study is not packed
+    bad = study.prepare_runs(SCENE, [("b", {"fidelity": "smoke", "seed": 2, "n_orientations": 2})],
+                             tmp_path / "s1")[0]
+    cat1 = C.Catalogue(db1)
+    cat1.register((tmp_path / "s1").resolve(), "b", bad.key, bad.script, bad.full, bad.comp, bad.wd)
+    cat1.claim(bad.key, C.this_owner(), "local")
+    cat1.finish(bad.key, C.this_owner(), "failed", "nan: bad", "nan", 1.0, bad.wd)
+
+    arch = tmp_path / "archive" / "x"
+    assert archive.pack([tmp_path / "s1"], arch, db1, log=None) == (1, 0)
+    assert archive.pack([tmp_path / "s1"], arch, db1, log=None) == (0, 1)          # idempotent
+    rec = json.loads((arch / r.key / "run.json").read_text())
+    assert rec["key"] == r.key and rec["wall_time_s"] == 7.0 and rec["used_by"][0][1] == "a"
+    assert sorted(p.name for p in (arch / r.key).iterdir()) == ["extra.json", "result.json", "run.json"]
+    packed = (arch / r.key / "result.json").read_text() + (arch / r.key / "extra.json").read_text()
+    assert str(tmp_path) not in packed and archive.RUN_TOKEN in packed               # no absolute path left
+
+    out = archive.restore([arch], db2, dest=tmp_path / "restored", log=None)
+    assert out["restored"] == [r.key] and not out["stale"]
+    assert archive.restore([arch], db2, dest=tmp_path / "restored", log=None)["present"] == [r.key]
+    res = study.run_study(SCENE, runs, tmp_path / "s2", catalogue=db2, log=None)["a"]
+    assert res.ok and res.result["e_rebound_mean"] == 0.42 and res.wall_time_s == 7.0
+    assert res.result["params"]["output"] == str((tmp_path / "s2" / "runs" / "a" / "result.json").resolve())
+    extra = json.loads((tmp_path / "s2" / "runs" / "a" / "extra.json").read_text())
+    assert extra["fill"].startswith(str((tmp_path / "restored" / r.key).resolve()))    # a path that exists here
+    row = C.Catalogue(db2).get(r.key)
+    assert row["note"].startswith("restored from") and C.Catalogue(db2).attempts(r.key) == []   # never run
+
+
+def test_a_run_the_current_code_would_not_make_is_not_restored(tmp_path, no_yade, monkeypatch):
+    db1, db2 = tmp_path / "cat1.sqlite", tmp_path / "cat2.sqlite"
+    runs, r = _done_run(tmp_path, db1, "a", 1, 0.42)
+    arch = tmp_path / "archive"
+    archive.pack([tmp_path / "s1"], arch, db1, log=None)
+    monkeypatch.setattr(C, "code_version", lambda script: "changed-scene-code")
+    out = archive.restore([arch], db2, dest=tmp_path / "restored", log=None)
+    assert out["restored"] == [] and out["stale"][0][0] == r.key and "scene code" in out["stale"][0][1]
+    res = study.run_study(SCENE, runs, tmp_path / "s2", catalogue=db2, log=None)["a"]
+    assert not res.ok and "cannot start" in res.reason                               # simulated again
+
+
+def test_bad_archive_input_names_the_field(tmp_path, no_yade):
+    with pytest.raises(InputError, match="study: .* is not in the catalogue"):
+        archive.pack([tmp_path / "nowhere"], tmp_path / "a", tmp_path / "cat.sqlite", log=None)
+    with pytest.raises(InputError, match="archive: .* is not a directory"):
+        archive.restore([tmp_path / "missing"], tmp_path / "cat.sqlite", log=None)
+    assert archive.main(["restore", str(tmp_path / "missing"), "--db", str(tmp_path / "c.sqlite")]) == 2
