@@ -17,7 +17,7 @@ help:
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
 	@echo "make bench [SCENES=lift,metering TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
-	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8 FACTORS=... REPLICATES=N] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
+	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8 FACTORS=... REPLICATES=N SEED_OFFSET=k] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
 	@echo "make fill-reuse [FIDELITY=smoke JOBS=2] - fresh fills against fills reused from the box centre (results/fill-reuse/)"
 	@echo "make fidelity-cost [SWEEPS=spheres,seeds BASE=quick NO_RUN=1] - angle and cost per setting, scaling exponents (results/fidelity-cost/)"
 	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
@@ -69,7 +69,7 @@ pb steepest bbd optimize validate calibration: setup
 # FACTORS=designs/adaptive_friction.toml (the search box); REPLICATES=N independent calibrations into OUT/rep01..
 adaptive: setup
 	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
-	  $(if $(FACTORS),--factors $(FACTORS)) $(if $(REPLICATES),--replicates $(REPLICATES)) \
+	  $(if $(FACTORS),--factors $(FACTORS)) $(if $(REPLICATES),--replicates $(REPLICATES)) $(if $(SEED_OFFSET),--seed-offset $(SEED_OFFSET)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
 
 # Fill reuse (issue 8, seeddem/fill_reuse.py): fresh fills against fills reused from the box centre, 4 points;

@@ -52,10 +52,11 @@ RESPONSE = "repose_angle_deg"
 BUDGET = 8
 N_VALIDATION = 3
 #: fill-to-fill sd of one run's image angle (deg) by tier - the surrogate's known noise. Measured (pooled
-#: within-setting sd): smoke 1.2 (results/lift-trend/smoke: 5 settings x 3 fills, sd 0.78-1.74); quick 0.8
-#: (results/lift/quick-paper1 and crosscode-hertz_mindlin: 2 settings x 3 fills, sd 0.01 and 1.15); paper:
-#: not measured, the quick value until it is. One quick fill scatters by more than the band's half-width.
-NOISE_SD = {"smoke": 1.2, "quick": 0.8, "paper": 0.8}
+#: within-setting sd): smoke 1.2 (results/lift-trend/smoke: 5 settings x 3 fills, sd 0.78-1.74); quick 0.86
+#: (pooled over every replicate-fill group at quick, 16 dof, 2026-12-13: README "How often either method can
+#: validate at quick"); paper: not measured, the quick value until it is. One quick fill scatters by more
+#: than the band's half-width.
+NOISE_SD = {"smoke": 1.2, "quick": 0.86, "paper": 0.86}
 #: stop searching once P(mean angle at the best point in the band) reaches this
 P_STOP = 0.8
 #: a proposal closer than this (coded) to a run already made is not a new experiment
@@ -469,6 +470,9 @@ def main(argv=None):
     ap.add_argument("--timeout", type=float, default=None)
     ap.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="extra scene parameter for every run (repeatable), e.g. n_seeds=150")
+    ap.add_argument("--seed-offset", type=int, default=0,
+                    help="added to every run's random seed: an independent calibration on fresh fills (replicate "
+                         f"k of --replicates uses (k - 1) x {REPLICATE_SEED_STEP})")
     ap.add_argument("--replicates", type=int, default=None,
                     help="run N independent calibrations (fresh fills each) into OUT/rep01.. and tabulate them")
     a = ap.parse_args(argv)
@@ -479,7 +483,10 @@ def main(argv=None):
                                           timeout=a.timeout)
             print(f"adaptive: {sum(r['validated'] for r in recs)} of {len(recs)} replicates validated")
             return 0
-        rec = calibrate(a.out, a.fidelity, a.budget, a.jobs, a.noise_sd, a.factors, parse_set(a.set), a.timeout)
+        if a.seed_offset < 0:
+            raise InputError("seed_offset", f"must be an integer in [0, inf], got {a.seed_offset}")
+        rec = calibrate(a.out, a.fidelity, a.budget, a.jobs, a.noise_sd, a.factors, parse_set(a.set), a.timeout,
+                        seed_offset=a.seed_offset)
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
