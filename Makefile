@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: archive restore adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -18,6 +18,7 @@ help:
 	@echo "make bench [SCENES=lift,metering TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2] - wall time, steps/s, memory per tier (results/bench/)"
 	@echo "make calibration [FIDELITY=... SOURCE=sim|paper JOBS=...] - the whole chain (results/calibration/)"
 	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8 FACTORS=... REPLICATES=N SEED_OFFSET=k] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
+	@echo "make compare-calibrations CHAIN=dir ADAPTIVE=\"dir ...\" [OUT=dir] - the chain and adaptive calibrations side by side"
 	@echo "make fill-reuse [FIDELITY=smoke JOBS=2] - fresh fills against fills reused from the box centre (results/fill-reuse/)"
 	@echo "make fidelity-cost [SWEEPS=spheres,seeds BASE=quick NO_RUN=1] - angle and cost per setting, scaling exponents (results/fidelity-cost/)"
 	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
@@ -71,6 +72,12 @@ adaptive: setup
 	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
 	  $(if $(FACTORS),--factors $(FACTORS)) $(if $(REPLICATES),--replicates $(REPLICATES)) $(if $(SEED_OFFSET),--seed-offset $(SEED_OFFSET)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
+
+# Paper 1's chain and adaptive calibrations side by side at one tier (issue 8, seeddem/compare_calibrations.py):
+# simulations, CPU and run wall time summed, answer, validation; OUT/side_by_side.{csv,md,png,json}
+compare-calibrations: setup
+	@test -n "$(CHAIN)" -a -n "$(ADAPTIVE)" || { echo "usage: make compare-calibrations CHAIN=results/calibration-quick ADAPTIVE=\"results/adaptive-quick ...\" [OUT=dir]"; exit 2; }
+	$(PY) -m seeddem.compare_calibrations --chain $(CHAIN) --adaptive $(ADAPTIVE) $(if $(OUT),--out $(OUT))
 
 # Fill reuse (issue 8, seeddem/fill_reuse.py): fresh fills against fills reused from the box centre, 4 points;
 # results/fill-reuse/ (FACTORS= the box, default designs/adaptive_friction.toml)

@@ -1,0 +1,188 @@
+"""Paper 1's calibration chain and adaptive calibrations side by side at one tier (issue 8).
+
+    python -m seeddem.compare_calibrations --chain results/calibration-quick \\
+        --adaptive results/adaptive-quick-rep02 [more adaptive dirs] [--out results/compare-quick]
+    make compare-calibrations CHAIN=results/calibration-quick ADAPTIVE="results/adaptive-quick-rep02" OUT=...
+
+Reads only what the studies wrote: every run's ``result.json`` (its own CPU and wall time, whether made in
+this session, reused from another study or restored from ``archive/``), the chain's ``step.json`` of each
+step (``pb``, ``steepest``, ``bbd``, ``optimize``, ``validate``) and each ``adaptive.json``. A chain that has
+not reached its validation is compared as far as it got and says so. Writes ``<out>/side_by_side.csv/.md``
+(one row per calibration), ``side_by_side.png`` (each method's validation fills against the band, and its
+simulations and CPU hours) and ``side_by_side.json``.
+
+Cost is given as the runs' own CPU and wall seconds, summed: those do not depend on how many jobs ran at
+once, on interruptions or on runs restored from an archive, unlike the wall time of one study call.
+"""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from . import paperdata as P
+from . import tables
+from .errors import InputError
+from .io import atomic_savefig, atomic_write_json
+
+CHAIN_STEPS = ("pb", "steepest", "bbd", "validate")
+PROTOCOL_RUNS = {"pb": 12, "steepest": 4, "bbd": 15, "validate": 3}
+
+
+def _read_json(path):
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def run_costs(study_dir):
+    """(n done, n failed, CPU s summed, run wall s summed) over ``study_dir/runs/*/result.json``."""
+    done = failed = 0
+    cpu = wall = 0.0
+    for f in sorted(Path(study_dir).glob("runs/*/result.json")):
+        r = _read_json(f)
+        if not isinstance(r, dict):
+            continue
+        if r.get("status") == "done":
+            done += 1
+        else:
+            failed += 1
+        cpu += float(r.get("cpu_time_s") or 0.0)
+        wall += float(r.get("wall_time_s") or 0.0)
+    return done, failed, cpu, wall
+
+
+def chain_record(root):
+    """The chain under ``root`` as one comparable record (as far as it got)."""
+    root = Path(root)
+    if not any((root / s).is_dir() for s in CHAIN_STEPS):
+        raise InputError("chain", f"{root} holds none of the step directories {', '.join(CHAIN_STEPS)} "
+                                  f"(accepted: the OUT of `make calibration`, e.g. results/calibration-quick)")
+    steps, n, nf, cpu, wall = {}, 0, 0, 0.0, 0.0
+    for s in CHAIN_STEPS:
+        d, f, c, w = run_costs(root / s)
+        steps[s] = {"done": d, "failed": f, "of": PROTOCOL_RUNS[s]}
+        n, nf, cpu, wall = n + d, nf + f, cpu + c, wall + w
+    opt = _read_json(root / "optimize" / "step.json") or {}
+    val = _read_json(root / "validate" / "step.json") or {}
+    fidelity = next((j.get("fidelity") for j in (_read_json(root / s / "step.json") for s in CHAIN_STEPS + ("optimize",))
+                     if isinstance(j, dict) and j.get("fidelity")), None)
+    angles = list((val.get("angles") or {}).values())
+    complete = all(steps[s]["done"] + steps[s]["failed"] >= steps[s]["of"] for s in CHAIN_STEPS) and bool(angles)
+    return {"method": "paper 1's chain (PB, steepest ascent, BBD, optimum, validation)", "dir": str(root),
+            "fidelity": fidelity, "n_simulations": n, "n_failed": nf, "cpu_s": cpu, "run_wall_s": wall,
+            "steps": steps, "complete": complete, "answer": opt.get("parameters"),
+            "predicted_deg": opt.get("predicted_deg"), "validation_angles": angles,
+            "validation_mean_deg": val.get("mean_deg") if angles else None,
+            "validated": bool(val.get("within_physical_sd")) if angles else None}
+
+
+def adaptive_record(d):
+    d = Path(d)
+    rec = _read_json(d / "adaptive.json")
+    if not isinstance(rec, dict):
+        raise InputError("adaptive", f"{d} has no readable adaptive.json (accepted: the OUT of a finished "
+                                     f"`make adaptive`, e.g. results/adaptive-quick-rep02)")
+    n, nf, cpu, wall = run_costs(d)
+    return {"method": f"adaptive ({d.name})",
+            "dir": str(d), "fidelity": rec.get("fidelity"), "n_simulations": rec.get("n_simulations", n),
+            "n_failed": len(rec.get("failed") or []), "cpu_s": cpu, "run_wall_s": wall, "complete": True,
+            "answer": rec.get("chosen"), "predicted_deg": rec.get("chosen_predicted_deg"),
+            "validation_angles": list(rec.get("validation_angles") or []),
+            "validation_mean_deg": rec.get("validation_mean_deg"), "validated": rec.get("validated")}
+
+
+def side_by_side(chain, adaptive, out, target=None, tol=None):
+    """Compare the chain under ``chain`` with the adaptive calibrations in ``adaptive``; writes ``out``.
+    ``target``/``tol``: the band (default paper 1's physical 25.25 +- 0.49 deg)."""
+    target = float(P.PHYSICAL_REPOSE_MEAN_DEG if target is None else target)
+    tol = float(P.PHYSICAL_REPOSE_SD_DEG if tol is None else tol)
+    recs = [chain_record(chain)] + [adaptive_record(a) for a in adaptive]
+    tiers = {r["fidelity"] for r in recs if r["fidelity"]}
+    if len(tiers) > 1:
+        raise InputError("fidelity", f"the calibrations ran at different tiers ({', '.join(sorted(tiers))}); "
+                                     f"accepted: one tier for all")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ref = recs[0]["n_simulations"] if recs[0]["complete"] else sum(PROTOCOL_RUNS.values())
+    head = ["Calibration", "Simulations", "Failed", "Share of the chain's runs", "CPU (h)", "Run wall, summed (h)",
+            "Answer", "Predicted (deg)", "Validation fills (deg)", "Validation mean (deg)", "Validated"]
+    rows = []
+    for r in recs:
+        ans = ", ".join(f"{k} {v:.4g}" for k, v in (r["answer"] or {}).items()) or "-"
+        done = "" if r["complete"] else " (so far: " + ", ".join(
+            f"{s} {v['done'] + v['failed']}/{v['of']}" for s, v in r["steps"].items()) + ")"
+        rows.append([r["method"] + done, r["n_simulations"], r["n_failed"], f"{r['n_simulations'] / ref:.2f}",
+                     r["cpu_s"] / 3600, r["run_wall_s"] / 3600, ans,
+                     "" if r["predicted_deg"] is None else r["predicted_deg"],
+                     ", ".join(f"{a:.2f}" for a in r["validation_angles"]) or "-",
+                     "" if r["validation_mean_deg"] is None else r["validation_mean_deg"],
+                     {True: "yes", False: "no", None: "not yet"}[r["validated"]]])
+    tier = next(iter(tiers), "?")
+    tables.write_table(out / "side_by_side", head, rows,
+                       f"Calibration side by side (tier `{tier}`, target {target:g} ± {tol:g}°)",
+                       note="Validated: the mean of the fresh validation fills within the band, as paper 1 "
+                            "judges its optimum. Cost: the runs' own CPU and wall time, summed over every "
+                            "simulation of the calibration (independent of jobs, interruptions and archives).")
+    _plot(out / "side_by_side.png", recs, target, tol, tier)
+    atomic_write_json(out / "side_by_side.json", {"fidelity": tier, "target_deg": target, "tolerance_deg": tol,
+                                                  "calibrations": recs})
+    return recs
+
+
+def _plot(path, recs, target, tol, tier):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [1.4, 1]})
+    a1.axhspan(target - tol, target + tol, color="tab:green", alpha=0.15, label=f"band {target:g} ± {tol:g}°")
+    a1.axhline(target, color="tab:green", lw=0.8)
+    labels = []
+    for i, r in enumerate(recs):
+        v = r["validation_angles"]
+        if v:
+            a1.plot([i] * len(v), v, "o", color="tab:blue", alpha=0.6)
+            a1.plot([i - 0.2, i + 0.2], [np.mean(v)] * 2, color="k", lw=2)
+        if r["predicted_deg"] is not None:
+            a1.plot(i + 0.25, r["predicted_deg"], "x", color="tab:red")
+        labels.append(r["method"].split(" (")[0] if i == 0 else f"adaptive {i}")
+    a1.set_xticks(range(len(recs)), labels, fontsize=8)
+    a1.set_ylabel("repose angle (deg): fills o, mean -, predicted x")
+    a1.set_title(f"Validation at tier {tier}")
+    a1.legend(fontsize=8, loc="best")
+    x = np.arange(len(recs))
+    a2.bar(x - 0.2, [r["n_simulations"] for r in recs], 0.4, label="simulations")
+    a2b = a2.twinx()
+    a2b.bar(x + 0.2, [r["cpu_s"] / 3600 for r in recs], 0.4, color="tab:orange", label="CPU (h)")
+    a2.set_xticks(x, labels, fontsize=8)
+    a2.set_ylabel("simulations")
+    a2b.set_ylabel("CPU hours (orange)")
+    a2.set_title("Cost")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m seeddem.compare_calibrations", description=__doc__.split("\n")[0])
+    ap.add_argument("--chain", required=True, help="the chain's OUT (make calibration OUT=...)")
+    ap.add_argument("--adaptive", nargs="+", required=True, help="adaptive calibration directories")
+    ap.add_argument("--out", default=None, help="default: <chain>/../compare")
+    a = ap.parse_args(argv)
+    try:
+        out = Path(a.out) if a.out else Path(a.chain).parent / "compare"
+        recs = side_by_side(a.chain, a.adaptive, out)
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for r in recs:
+        print(f"{r['method']}: {r['n_simulations']} simulations, {r['cpu_s'] / 3600:.2f} CPU-h, validation "
+              f"mean {r['validation_mean_deg']}, validated {r['validated']}")
+    print(f"-> {out}/side_by_side.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
