@@ -58,7 +58,9 @@ _EXP_KEYS = {"name", "design", "source", "scene", "label_prefix", "center_points
              "description", "notes"}
 _RESP_KEYS = {"columns", "goal", "target", "tolerance", "units", "notes"}
 _FACTOR_KEYS = {"symbol", "name", "parameter", "unit", "low", "high", "kind", "dummy", "levels", "start",
-                "step", "column", "notes"}
+                "step", "column", "notes", "scale"}
+#: how coded units map to actual ones: linear, or linear in log(value) (a coefficient whose effect saturates)
+SCALES = ("linear", "log")
 _DEFAULT_PREFIX = {"plackett_burman": "pb", "steepest_ascent": "sa", "box_behnken": "bbd",
                    "orthogonal_l4": "l4_", "full_factorial": "ff", "sweep": "sw",
                    "adaptive": "ad"}
@@ -77,6 +79,7 @@ class Factor:
     start: float | None = None
     step: float | None = None
     column: str = ""
+    scale: str = "linear"
 
     @property
     def dummy(self):
@@ -91,12 +94,20 @@ class Factor:
         return 0.5 * (self.high - self.low)
 
     def to_coded(self, x):
-        """Actual -> coded (-1 at low, +1 at high)."""
-        return (np.asarray(x, dtype=float) - self.center) / self.half_range
+        """Actual -> coded (-1 at low, +1 at high; with scale 'log', linear in log(x))."""
+        x = np.asarray(x, dtype=float)
+        if self.scale == "log":
+            lo, hi = np.log(self.low), np.log(self.high)
+            return (np.log(x) - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
+        return (x - self.center) / self.half_range
 
     def to_actual(self, c):
         """Coded -> actual."""
-        return self.center + np.asarray(c, dtype=float) * self.half_range
+        c = np.asarray(c, dtype=float)
+        if self.scale == "log":
+            lo, hi = np.log(self.low), np.log(self.high)
+            return np.exp(0.5 * (lo + hi) + c * 0.5 * (hi - lo))
+        return self.center + c * self.half_range
 
 
 @dataclass(frozen=True)
@@ -248,8 +259,13 @@ def parse_factor(raw, index, n_steps=None):
         raise InputError(f"{fld}.levels", f"must lie in [low, high] = [{low}, {high}], got {list(levels)}")
     default_column = f"dummy_{symbol}" if kind == "dummy" else parameter
     column = _identifier(f"{fld}.column", raw.get("column", default_column))
+    scale = raw.get("scale", "linear")
+    if scale not in SCALES:
+        raise InputError(f"{fld}.scale", f"must be one of {list(SCALES)}, got {scale!r}")
+    if scale == "log" and not low > 0:
+        raise InputError(f"{fld}.low", f"must be > 0 for scale = 'log', got {low!r}")
     return Factor(symbol=symbol, name=name, parameter=parameter, unit=unit, low=low, high=high, kind=kind,
-                  levels=levels, start=start, step=step, column=column)
+                  levels=levels, start=start, step=step, column=column, scale=scale)
 
 
 def _parse_response(raw):
@@ -319,6 +335,12 @@ def _check_design(design, factors):
     if dummies and design != "plackett_burman":
         raise InputError(f"factors.{dummies[0].symbol}.kind", f"dummy factors only make sense in "
                          f"plackett_burman designs, not {design!r}")
+    logs = [f for f in factors if f.scale == "log"]
+    if logs and design != "adaptive":
+        # the regression designs fit polynomials in linear coded units (their centre points, steepest-ascent
+        # steps and optimum are linear in the factor); only the adaptive search's trend uses the log scale
+        raise InputError(f"factors.{logs[0].symbol}.scale", f"'log' is for adaptive designs only, not {design!r}; "
+                         "accepted here: 'linear'")
     if design == "plackett_burman" and len(factors) > 23:
         raise InputError("factors", f"plackett_burman supports at most 23 columns, got {len(factors)}")
     if design == "box_behnken" and len(real) < 3:
