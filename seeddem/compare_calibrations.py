@@ -66,6 +66,9 @@ def chain_record(root):
         steps[s] = {"done": d, "failed": f, "of": PROTOCOL_RUNS[s]}
         n, nf, cpu, wall = n + d, nf + f, cpu + c, wall + w
     opt = _read_json(root / "optimize" / "step.json") or {}
+    # the answer: the optimised factors' values (the record's parameters hold the fixed ones too)
+    varied = [opt["factors"][s]["parameter"] for s in opt.get("symbols", ()) if s in (opt.get("factors") or {})]
+    answer = {p: v for p, v in (opt.get("parameters") or {}).items() if p in varied} or opt.get("parameters")
     val = _read_json(root / "validate" / "step.json") or {}
     fidelity = next((j.get("fidelity") for j in (_read_json(root / s / "step.json") for s in CHAIN_STEPS + ("optimize",))
                      if isinstance(j, dict) and j.get("fidelity")), None)
@@ -73,7 +76,7 @@ def chain_record(root):
     complete = all(steps[s]["done"] + steps[s]["failed"] >= steps[s]["of"] for s in CHAIN_STEPS) and bool(angles)
     return {"method": "paper 1's chain (PB, steepest ascent, BBD, optimum, validation)", "dir": str(root),
             "fidelity": fidelity, "n_simulations": n, "n_failed": nf, "cpu_s": cpu, "run_wall_s": wall,
-            "steps": steps, "complete": complete, "answer": opt.get("parameters"),
+            "steps": steps, "complete": complete, "answer": answer,
             "predicted_deg": opt.get("predicted_deg"), "validation_angles": angles,
             "validation_mean_deg": val.get("mean_deg") if angles else None,
             "validated": bool(val.get("within_physical_sd")) if angles else None}
@@ -111,7 +114,8 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
             "Answer", "Predicted (deg)", "Validation fills (deg)", "Validation mean (deg)", "Validated"]
     rows = []
     for r in recs:
-        ans = ", ".join(f"{k} {v:.4g}" for k, v in (r["answer"] or {}).items()) or "-"
+        ans = ", ".join(f"{k} {v:.4g}" if isinstance(v, (int, float)) else f"{k} {v}"
+                        for k, v in (r["answer"] or {}).items()) or "-"
         done = "" if r["complete"] else " (so far: " + ", ".join(
             f"{s} {v['done'] + v['failed']}/{v['of']}" for s, v in r["steps"].items()) + ")"
         rows.append([r["method"] + done, r["n_simulations"], r["n_failed"], f"{r['n_simulations'] / ref:.2f}",

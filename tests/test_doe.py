@@ -153,6 +153,8 @@ def _with(path, value):
     (("response", "goal"), "target", "response.target"),
     (("fixed",), {"pa": 1.0}, "fixed.pa"),                         # fixed and varied
     (("experiment", "center_points"), 3, "experiment.center_points"),
+    (("factors", 0, "scale"), "sqrt", "factors.A.scale"),
+    (("factors", 0, "scale"), "log", "factors.A.scale"),           # log only in adaptive designs
 ])
 def test_factor_file_errors_name_the_field(path, value, field):
     with pytest.raises(InputError) as exc:
@@ -192,6 +194,19 @@ def test_factor_coding():
     assert a.to_coded(0.1) == pytest.approx(-1) and a.to_coded(0.2) == pytest.approx(1)
     assert a.to_actual(0.0) == pytest.approx(0.15)
     assert spec.columns == ("pa", "pb", "dummy_J") and spec.label_prefix == "pb"
+
+
+def test_log_scale_factor_of_an_adaptive_design():
+    d = _with(("experiment", "design"), "adaptive")
+    d["factors"] = [dict(d["factors"][0], low=0.2, high=0.8, scale="log")]
+    a = parse_factor_spec(d).factor("A")
+    assert a.to_actual([-1, 0, 1]) == pytest.approx([0.2, 0.4, 0.8])        # the centre is the geometric mean
+    assert a.to_actual(0.5) == pytest.approx(0.4 * 2 ** 0.5)
+    assert a.to_coded(a.to_actual(0.3)) == pytest.approx(0.3)
+    d["factors"][0]["low"] = 0.0
+    with pytest.raises(InputError) as exc:
+        parse_factor_spec(d)
+    assert exc.value.field == "factors.A.low" and "> 0" in str(exc.value)
 
 
 # ---------------------------------------------------------------------------------------------- run tables
