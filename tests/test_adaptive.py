@@ -219,3 +219,39 @@ def test_adaptive_against_the_chain_on_a_test_double(tmp_path, monkeypatch):
     assert max(adapt_runs) <= 34 // 4 and min(chain_runs) >= 4 * max(adapt_runs), (chain_runs, adapt_runs)
     # on these draws: chain 3 of 6, adaptive 4 of 6
     assert adapt_true >= max(chain_true, n // 2), (adapt_true, chain_true)
+
+
+class SaturatingQuickDouble(QuickLiftDouble):
+    """Test double of the quick lift whose angle saturates in the seed-seed friction D, as measured at quick:
+    27.83 - 35 exp(-8.6 D) passes through the screening's mean (25.18 deg at D 0.30, the mean of Table 1's
+    0.24/0.36), the 4 fills near the linear-scale box's answer (26.84 deg at D 0.41-0.43) and paper 1's
+    calibrated parameters (27.35 deg at D 0.50, 6 fills); the target 25.25 deg lies at D 0.30. The other
+    terms and the 0.86 deg fill noise are QuickLiftDouble's."""
+    NOISE = 0.86
+
+    def angle(self, p):
+        return (27.83 - 35.0 * np.exp(-8.6 * p.get("mus_seed_seed", 0.5))
+                + 20.0 * ((p.get("mur_seed_wall") or 0.02) - 0.04) - 1.3 * ((p.get("mus_seed_wall") or 0.56) - 0.75)
+                - 3.0 * ((p.get("e_seed_wall") or 0.5) - 0.5))
+
+
+def test_log_scale_box_on_a_saturating_double(tmp_path):
+    """The default box (designs/adaptive_paper1.toml) searches D and H on a log scale. On the saturating double,
+    6 replicate calibrations each with the log scale and with the same box on a linear scale: the log scale
+    puts the chosen point truly in the band more often and nearer the target. Measured with 30 replicates
+    (this code): linear truly in the band 8/30 (median |error| 0.78 deg), validated 11/30; log 18/30 (0.40
+    deg), validated 14/30 - the 3-fill validation at 0.86 deg of noise stays a coin toss."""
+    linear = tmp_path / "linear.toml"
+    linear.write_text(adaptive.FACTORS.read_text().replace('scale = "log"\n', ""))
+    truly, err = {}, {}
+    for name, box in (("log", adaptive.FACTORS), ("linear", linear)):
+        e = []
+        for k in range(6):
+            sim = SaturatingQuickDouble(k)
+            rec = adaptive.calibrate(tmp_path / f"{name}{k}", "quick", factors=box, run_study_fn=sim, log=None)
+            assert rec["n_simulations"] <= 8
+            e.append(abs(sim.angle(dict(rec["chosen"])) - 25.25))
+        truly[name], err[name] = sum(v <= 0.49 for v in e), float(np.median(e))
+    # on these draws: log 5 of 6 (median 0.29 deg), linear 1 of 6 (1.02 deg)
+    assert truly["log"] >= 4 and truly["log"] > truly["linear"], truly
+    assert err["log"] < err["linear"], err
