@@ -39,11 +39,11 @@ _ROW_FIELDS = ("key", "scene", "tier", "seed", "template_hash", "code_version", 
                "host", "runner", "started_at", "finished_at", "attempts")
 
 
-def _copy_run_files(src, dst, old, new):
-    """Every file of run directory ``src`` into ``dst`` (logs and key.txt left out), JSON files with the
-    path ``old`` replaced by ``new``; result.json last, so a half-copied run has no result."""
+def _copy_run_files(src, dst, old, new, skip=()):
+    """Every file of run directory ``src`` into ``dst`` (logs, key.txt and ``skip`` left out), JSON files
+    with the path ``old`` replaced by ``new``; result.json last, so a half-copied run has no result."""
     dst.mkdir(parents=True, exist_ok=True)
-    files = sorted((f for f in src.iterdir() if f.is_file() and f.name not in SKIP_FILES
+    files = sorted((f for f in src.iterdir() if f.is_file() and f.name not in SKIP_FILES + tuple(skip)
                     and not f.name.startswith(".") and not f.name.endswith(".log")),
                    key=lambda f: f.name == "result.json")
     for f in files:
@@ -133,7 +133,7 @@ def restore(archives, catalogue=None, dest=None, log=sys.stderr):
                 out["present"].append(key)
                 continue
             wd = dest / key
-            _copy_run_files(d, wd, RUN_TOKEN, str(wd.resolve()))
+            _copy_run_files(d, wd, RUN_TOKEN, str(wd.resolve()), skip=("run.json",))
             study, name = rec["used_by"][0] if rec.get("used_by") else (str(arch), key)
             cat.register(str(dest.resolve()), key, key, catmod.resolve_script(rec["script"]), rec["params"],
                          comp, wd)

@@ -59,6 +59,7 @@ def test_a_packed_run_is_reused_after_restore_into_a_fresh_catalogue(tmp_path, n
 
     out = archive.restore([arch], db2, dest=tmp_path / "restored", log=None)
     assert out["restored"] == [r.key] and not out["stale"]
+    assert sorted(p.name for p in (tmp_path / "restored" / r.key).iterdir()) == ["extra.json", "result.json"]
     assert archive.restore([arch], db2, dest=tmp_path / "restored", log=None)["present"] == [r.key]
     res = study.run_study(SCENE, runs, tmp_path / "s2", catalogue=db2, log=None)["a"]
     assert res.ok and res.result["e_rebound_mean"] == 0.42 and res.wall_time_s == 7.0
