@@ -20,7 +20,7 @@ help:
 	@echo "make adaptive [FIDELITY=quick JOBS=2 BUDGET=8 FACTORS=... REPLICATES=N SEED_OFFSET=k] - surrogate-guided calibration, 1/4 of the runs (results/adaptive/)"
 	@echo "make compare-calibrations CHAIN=dir ADAPTIVE=\"dir ...\" [OUT=dir] - the chain and adaptive calibrations side by side"
 	@echo "make fill-reuse [FIDELITY=smoke JOBS=2] - fresh fills against fills reused from the box centre (results/fill-reuse/)"
-	@echo "make fidelity-cost [SWEEPS=spheres,seeds BASE=quick NO_RUN=1] - angle and cost per setting, scaling exponents (results/fidelity-cost/)"
+	@echo "make fidelity-cost [SWEEPS=spheres,seeds BASE=quick NO_RUN=1 LEVELS=... COST_ONLY=1] - angle and cost per setting, scaling exponents (results/fidelity-cost/)"
 	@echo "make metering-l4|metering-supplementary|metering-speed|metering [FIDELITY=smoke|quick|paper SOURCE=sim|paper]"
 	@echo "                 - paper 2's fluted-wheel metering studies (results/metering-<study>/<tier>/)"
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
@@ -86,10 +86,12 @@ fill-reuse: setup
 	  $(if $(OUT),--out $(OUT)) $(foreach s,$(SET),--set $(s))
 
 # Fidelity against cost and the lift's scaling (issue 8, seeddem/fidelity_cost.py): one setting of the base
-# tier varied at a time, 3 fills per level; SWEEPS=spheres,modulus,dt,lift_speed,seeds BASE=quick NO_RUN=1
+# tier varied at a time, 3 fills per level; SWEEPS=spheres,modulus,dt,lift_speed,seeds BASE=quick NO_RUN=1;
+# LEVELS=4000,8000 (one sweep's levels) COST_ONLY=1 FILLS_FC=1: the cost's scaling with one fill per level
 fidelity-cost: setup
 	$(PY) -m seeddem.fidelity_cost --jobs $(JOBS) --base $(or $(BASE),quick) $(if $(SWEEPS),--sweeps $(SWEEPS)) \
-	  $(if $(FILLS_FC),--fills $(FILLS_FC)) $(if $(OUT),--out $(OUT)) $(if $(NO_RUN),--no-run)
+	  $(if $(FILLS_FC),--fills $(FILLS_FC)) $(if $(OUT),--out $(OUT)) $(if $(NO_RUN),--no-run) \
+	  $(if $(LEVELS),--levels $(LEVELS)) $(if $(COST_ONLY),--cost-only)
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import RESULTS_DIR
+from . import PROJECT_ROOT, RESULTS_DIR
 from . import paperdata
 from .calibration import _jsonable, parse_set
 from .errors import InputError
@@ -66,16 +66,38 @@ BASE_LEVELS = {"smoke": {"modulus": [0.001, 0.003, 0.01, 0.03], "seeds": [250, 5
 SCALING_SWEEPS = ("seeds", "spheres")
 
 
-def sweep_levels(sweep, base):
+def sweep_levels(sweep, base, levels=None):
+    """The levels of one sweep: ``levels[sweep]`` if given, else the base tier's own, else the default."""
+    if levels and sweep in levels:
+        return list(levels[sweep])
     return BASE_LEVELS.get(base, {}).get(sweep, SWEEPS[sweep][1])
 FILLS = 3
 
 
-def level_runs(sweep, base, fills, overrides=None):
+def parse_levels(sweep, text):
+    """``--levels`` text -> the sweep's level values (spheres: counts -> paper1_fit<n> templates)."""
+    from .errors import require_range
+    if sweep not in SWEEPS:
+        raise InputError("sweeps", f"unknown sweep {sweep!r}; accepted: {', '.join(SWEEPS)}")
+    out = []
+    for i, item in enumerate(t.strip() for t in str(text).split(",") if t.strip()):
+        integer = sweep in ("seeds", "spheres")
+        v = require_range(f"levels[{i}]", item, lo=0, lo_open=True, integer=integer)
+        if sweep == "spheres":
+            if not (PROJECT_ROOT / TPL.format(v)).exists():
+                raise InputError(f"levels[{i}]", f"no template {TPL.format(v)}; accepted: 1, 2, 4, 8, 16, 32")
+            v = TPL.format(v)
+        out.append(v)
+    if not out:
+        raise InputError("levels", f"must list at least one level, got {text!r}")
+    return out
+
+
+def level_runs(sweep, base, fills, overrides=None, levels=None):
     """[(run name, params)] of every fill of every level of one sweep."""
     param = SWEEPS[sweep][0]
     runs = []
-    for i, v in enumerate(sweep_levels(sweep, base)):
+    for i, v in enumerate(sweep_levels(sweep, base, levels)):
         for k in range(1, fills + 1):
             p = dict(PAPER1_CALIBRATED, **(overrides or {}), fidelity=base, seed=k)
             p[param] = v
@@ -101,9 +123,9 @@ def fit_power_law(x, y):
     return {"b": float(coef[1]), "b_ci95": half, "a": float(math.exp(coef[0])), "n": int(len(x))}
 
 
-def level_table(sweep, results, fills, base="quick"):
+def level_table(sweep, results, fills, base="quick", levels=None):
     """One row per level: angle mean/sd over its done fills, costs, status; the reference = finest complete."""
-    xval, levels = SWEEPS[sweep][2], sweep_levels(sweep, base)
+    xval, levels = SWEEPS[sweep][2], sweep_levels(sweep, base, levels)
     rows = []
     for i, v in enumerate(levels):
         rs = [results.get(f"{sweep}{i + 1:02d}_fill{k:02d}") for k in range(1, fills + 1)]
@@ -200,25 +222,28 @@ def _scaling_plot(path, fits, tabs):
 
 
 def study(out=None, sweeps=tuple(SWEEPS), base="quick", fills=FILLS, jobs=1, overrides=None, run=True,
-          log=sys.stderr, run_study_fn=run_study):
+          log=sys.stderr, run_study_fn=run_study, levels=None, cost_only=False):
+    """``levels``: {sweep: [values]} instead of the tier's levels; ``cost_only``: the scaling of the cost,
+    where one fill per level is enough (CPU time varies little between fills; the angle's sd is not asked)."""
     t0 = time.time()
     out = Path(out or RESULTS_DIR / "fidelity-cost")
     out.mkdir(parents=True, exist_ok=True)
-    for s in sweeps:
+    for s in list(sweeps) + list(levels or {}):
         if s not in SWEEPS:
             raise InputError("sweeps", f"unknown sweep {s!r}; accepted: {', '.join(SWEEPS)}")
-    if fills < 2:
-        raise InputError("fills", f"must be an integer in [2, inf] (an sd needs two fills), got {fills}")
+    if fills < (1 if cost_only else 2):
+        raise InputError("fills", f"must be an integer in [{1 if cost_only else 2}, inf] (an sd needs two fills; "
+                                  f"cost_only takes one), got {fills}")
     tabs, refs, fits, files = {}, {}, {}, []
     for s in sweeps:
-        runs = level_runs(s, base, fills, overrides)
+        runs = level_runs(s, base, fills, overrides, levels)
         if run:
             if log:
                 print(f"fidelity-cost: sweep {s}, {len(runs)} runs at base tier {base}", file=log, flush=True)
             results = run_study_fn(SCRIPT, runs, out / s, jobs=jobs, log=log)
         else:
             results = _done_only(runs, out / s)
-        rows, ref = level_table(s, results, fills, base)
+        rows, ref = level_table(s, results, fills, base, levels)
         tabs[s], refs[s] = rows, ref
         head = ["Level", "x", "Fills done", "Angle mean (deg)", "sd (deg)", "Minus reference (deg)", "se (deg)",
                 "CPU per run (s)", "Wall per run (s)", "Steps", "Clump-steps per CPU s", "Sphere-steps per CPU s",
@@ -233,13 +258,14 @@ def study(out=None, sweeps=tuple(SWEEPS), base="quick", fills=FILLS, jobs=1, ove
                                                  "per level)", note=ref_note + ".")
         files.append(_plot(out / f"{s}.png", s, rows, ref))
         if s in SCALING_SWEEPS:
-            pts = [(r["x"], r["cpu_s"]) for r in rows if r["complete"]]
+            pts = [(r["x"], r["cpu_s"]) for r in rows if r["complete"] or (cost_only and r.get("cpu_s"))]
             fits[s] = fit_power_law(*zip(*pts)) if len(pts) >= 2 else None
     srows = [[s, f["n"], f["b"], f["b_ci95"], f["a"]] for s, f in fits.items() if f]
     tables.write_table(out / "scaling", ["Sweep", "Levels", "Exponent b (CPU ~ x^b)", "95 % half-interval", "a (s)"],
                        srows, "Cost of a settled-pile lift: CPU time per run against seeds and spheres per clump")
     files.append(_scaling_plot(out / "scaling.png", fits, tabs))
-    rec = {"base": base, "fills": fills, "sweeps": {s: tabs[s] for s in sweeps}, "scaling": fits,
+    rec = {"base": base, "fills": fills, "cost_only": bool(cost_only), "sweeps": {s: tabs[s] for s in sweeps},
+           "scaling": fits,
            "enough_spheres": enough_spheres(tabs["spheres"]) if "spheres" in tabs else None,
            "wall_time_s": time.time() - t0, "files": [str(f) for f in files if f]}
     atomic_write_json(out / "fidelity_cost.json", _jsonable(rec))
@@ -299,10 +325,19 @@ def main(argv=None):
     ap.add_argument("--out", default=None)
     ap.add_argument("--no-run", action="store_true", help="only report the runs already done")
     ap.add_argument("--set", action="append", metavar="NAME=VALUE")
+    ap.add_argument("--levels", default=None, help="levels of the one sweep given, e.g. 4000,8000 (seeds) or 8,16 "
+                                                  "(spheres per clump)")
+    ap.add_argument("--cost-only", action="store_true", help="the cost's scaling only: one fill per level allowed")
     a = ap.parse_args(argv)
     try:
-        rec = study(a.out, [s.strip() for s in a.sweeps.split(",") if s.strip()], a.base, a.fills, a.jobs,
-                    parse_set(a.set), run=not a.no_run)
+        sweeps = [s.strip() for s in a.sweeps.split(",") if s.strip()]
+        levels = None
+        if a.levels is not None:
+            if len(sweeps) != 1:
+                raise InputError("levels", f"go with exactly one sweep, got sweeps {sweeps}")
+            levels = {sweeps[0]: parse_levels(sweeps[0], a.levels)}
+        rec = study(a.out, sweeps, a.base, a.fills, a.jobs, parse_set(a.set), run=not a.no_run, levels=levels,
+                    cost_only=a.cost_only)
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -86,6 +86,22 @@ def test_bad_input(tmp_path):
         fc.study(tmp_path, ["nope"], run_study_fn=FakeLift(), log=None)
     with pytest.raises(InputError, match="fills"):
         fc.study(tmp_path, ["dt"], fills=1, run_study_fn=FakeLift(), log=None)
+    with pytest.raises(InputError, match=r"levels\[1\]: must be an integer"):
+        fc.parse_levels("seeds", "4000,80.5")
+    with pytest.raises(InputError, match=r"levels\[0\]: no template"):
+        fc.parse_levels("spheres", "3")
+    assert fc.main(["--sweeps", "seeds,dt", "--levels", "4000", "--no-run", "--out", str(tmp_path)]) == 2
+
+
+def test_cost_only_scaling_with_levels_of_its_own(tmp_path):
+    """One fill per level is enough for the cost's exponent; the levels replace the tier's."""
+    levels = {"seeds": fc.parse_levels("seeds", "1000, 4000,8000")}
+    rec = fc.study(tmp_path, ["seeds"], "smoke", fills=1, run_study_fn=FakeLift(), log=None, levels=levels,
+                   cost_only=True)
+    rows = rec["sweeps"]["seeds"]
+    assert [r["x"] for r in rows] == [1000, 4000, 8000] and all(r["n_done"] == 1 for r in rows)
+    assert rec["scaling"]["seeds"]["b"] == pytest.approx(1.2) and rec["scaling"]["seeds"]["n"] == 3
+    assert fc.parse_levels("spheres", "8,16") == [fc.TPL.format(8), fc.TPL.format(16)]
 
 
 @requires_yade
