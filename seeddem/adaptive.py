@@ -8,7 +8,8 @@ to land one parameter set on the physical 25.25 +- 0.49 deg. Here the whole budg
 includes the 3 validation fills:
 
 1. **start**: a resolution-III two-level design at +-0.5 coded inside the search box (3 factors: 4 runs,
-   the 2^(3-1) half fraction) - enough for the surrogate's linear trend;
+   the 2^(3-1) half fraction) - enough for the surrogate's linear trend. Coded units follow each factor's
+   ``scale``: linear, or linear in log(value) (the default box's two frictions, whose effect saturates);
 2. **sequential runs**: the surrogate (``seeddem.surrogate``: linear trend + GP deviation, the scene's
    fill-to-fill scatter as known noise) is refitted after every batch, and the next ``jobs`` runs go where a
    new run is most likely to land inside the band (probability from the posterior mean and variance plus

@@ -42,7 +42,7 @@ import numpy as np
 from . import PROJECT_ROOT, RESULTS_DIR
 from . import paperdata
 from .calibration import _jsonable, parse_set
-from .errors import InputError
+from .errors import InputError, require_range
 from .io import atomic_write_json, atomic_write_text
 from .lift import PAPER1_CALIBRATED
 from .study import run_study
@@ -76,7 +76,6 @@ FILLS = 3
 
 def parse_levels(sweep, text):
     """``--levels`` text -> the sweep's level values (spheres: counts -> paper1_fit<n> templates)."""
-    from .errors import require_range
     if sweep not in SWEEPS:
         raise InputError("sweeps", f"unknown sweep {sweep!r}; accepted: {', '.join(SWEEPS)}")
     out = []
