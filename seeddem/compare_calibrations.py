@@ -151,8 +151,9 @@ def _plot(path, recs, target, tol, tier):
             a1.plot([i - 0.2, i + 0.2], [np.mean(v)] * 2, color="k", lw=2)
         if r["predicted_deg"] is not None:
             a1.plot(i + 0.25, r["predicted_deg"], "x", color="tab:red")
-        labels.append(r["method"].split(" (")[0] if i == 0 else f"adaptive {i}")
+        labels.append(("paper 1's chain" + ("" if r["complete"] else " (so far)")) if i == 0 else f"adaptive {i}")
     a1.set_xticks(range(len(recs)), labels, fontsize=8)
+    a1.set_xlim(-0.5, len(recs) - 0.4)
     a1.set_ylabel("repose angle (deg): fills o, mean -, predicted x")
     a1.set_title(f"Validation at tier {tier}")
     a1.legend(fontsize=8, loc="best")
