@@ -26,7 +26,7 @@ help:
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
 	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
-	@echo "make archive STUDY="results/a results/b" TO=archive/name - pack a study's finished runs for git"
+	@echo "make archive STUDY=\"results/a results/b\" TO=archive/name - pack a study's finished runs for git"
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
 	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
 
@@ -144,9 +144,6 @@ demo: setup
 clean:
 	rm -rf results/demo .pytest_cache
 
-# Runs at scale (issue 7): every study target runs through the run catalogue (results/catalogue.sqlite,
-# seeddem/catalogue.py); RUNNER=local|dask|batch, SCHEDULER=tcp://host:8786 and THREADS= reach every study
-# target through the environment (seeddem/study.py reads them).
 # Run archive (seeddem/archive.py): a long study outlives a session and its machine; its finished runs packed
 # into archive/<name>/ (committed) resume it elsewhere: `make restore FROM=archive/<name>`, then the study target.
 archive: setup
@@ -157,6 +154,9 @@ restore: setup
 	@test -n "$(FROM)" || { echo "usage: make restore FROM=archive/name"; exit 2; }
 	$(PY) -m seeddem.archive restore $(FROM)
 
+# Runs at scale (issue 7): every study target runs through the run catalogue (results/catalogue.sqlite,
+# seeddem/catalogue.py); RUNNER=local|dask|batch, SCHEDULER=tcp://host:8786 and THREADS= reach every study
+# target through the environment (seeddem/study.py reads them).
 status: setup
 	@$(PY) -m seeddem.catalogue status $(if $(STUDY),--study $(STUDY)) $(if $(ALL),--all)
 

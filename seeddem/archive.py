@@ -140,13 +140,7 @@ def restore(archives, catalogue=None, dest=None, log=sys.stderr):
             note = (f"restored from {arch} (made on {rec.get('host')} "
                     f"{time.strftime('%Y-%m-%d %H:%M', time.gmtime(rec.get('finished_at') or 0))} UTC "
                     f"for {study}/{name})")
-            with cat.tx() as c:
-                c.execute("UPDATE runs SET status='done', reason='', fault='', attempts=?, host=?, runner=?, "
-                          "started_at=?, finished_at=?, wall_time_s=?, workdir=?, result_path=?, log_path=NULL, "
-                          "note=? WHERE key=?",
-                          (rec.get("attempts") or 1, rec.get("host"), rec.get("runner"), rec.get("started_at"),
-                           rec.get("finished_at"), rec.get("wall_time_s"), str(wd), str(wd / "result.json"),
-                           note, key))
+            cat.mark_done_adopted(key, wd, rec.get("wall_time_s"), note)
             out["restored"].append(key)
     if log:
         print(f"restore: {len(out['restored'])} run(s) restored, {len(out['present'])} already in the catalogue, "

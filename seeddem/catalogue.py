@@ -347,7 +347,8 @@ class Catalogue:
                       "WHERE study_runs.key != excluded.key", (str(study), name, key, now))
 
     def mark_done_adopted(self, key, workdir, wall_time_s, note):
-        """Record a result that exists already (made before the catalogue, or by yade-batch) as done."""
+        """Record a result that exists already (made before the catalogue, by yade-batch, or restored from an
+        archive: seeddem.archive) as done."""
         now = time.time()
         with self.tx() as c:
             c.execute("UPDATE runs SET status='done', reason='', fault='', finished_at=?, wall_time_s=?, "
