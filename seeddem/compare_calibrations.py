@@ -20,11 +20,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import norm
 
 from . import paperdata as P
 from . import tables
 from .errors import InputError
 from .io import atomic_savefig, atomic_write_json
+from .adaptive import NOISE_SD
 
 CHAIN_STEPS = ("pb", "steepest", "bbd", "validate")
 PROTOCOL_RUNS = {"pb": 12, "steepest": 4, "bbd": 15, "validate": 3}
@@ -97,6 +99,28 @@ def adaptive_record(d):
             "validation_mean_deg": rec.get("validation_mean_deg"), "validated": rec.get("validated")}
 
 
+def pass_probability(noise_sd, tol, n):
+    """P(the mean of ``n`` fresh fills lies within +-``tol`` of the target) for a calibration whose true
+    angle is exactly on target, when one fill scatters by ``noise_sd``: 2 Phi(tol sqrt(n) / sd) - 1."""
+    if noise_sd <= 0 or tol < 0 or n < 1:
+        raise InputError("noise_sd", f"sd {noise_sd}, tolerance {tol}, fills {n} (accepted: sd > 0, "
+                                     f"tolerance >= 0, fills >= 1)")
+    return float(2.0 * norm.cdf(tol * np.sqrt(n) / noise_sd) - 1.0)
+
+
+def validation_evidence(angles, target, tol, noise_sd):
+    """What a calibration's validation fills say about its true angle: fills inside the band, the mean's
+    offset from the target with its standard error (the tier's pooled fill noise over sqrt(n), not the
+    fills' own sd: 3 fills estimate a spread poorly) and the 95 % interval of the true angle."""
+    a = np.asarray(angles, float)
+    if a.size == 0:
+        return {"fills_in_band": None, "offset_deg": None, "offset_se_deg": None, "true_angle_95": None}
+    se = noise_sd / np.sqrt(a.size)
+    m = float(a.mean())
+    return {"fills_in_band": int(np.sum(np.abs(a - target) <= tol)), "offset_deg": m - target,
+            "offset_se_deg": float(se), "true_angle_95": [m - 1.96 * se, m + 1.96 * se]}
+
+
 def side_by_side(chain, adaptive, out, target=None, tol=None):
     """Compare the chain under ``chain`` with the adaptive calibrations in ``adaptive``; writes ``out``.
     ``target``/``tol``: the band (default paper 1's physical 25.25 +- 0.49 deg)."""
@@ -107,11 +131,16 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
     if len(tiers) > 1:
         raise InputError("fidelity", f"the calibrations ran at different tiers ({', '.join(sorted(tiers))}); "
                                      f"accepted: one tier for all")
+    tier = next(iter(tiers), "?")
+    noise = float(NOISE_SD.get(tier, NOISE_SD["quick"]))
+    for r in recs:
+        r.update(validation_evidence(r["validation_angles"], target, tol, noise))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     ref = recs[0]["n_simulations"] if recs[0]["complete"] else sum(PROTOCOL_RUNS.values())
     head = ["Calibration", "Simulations", "Failed", "Share of the chain's runs", "CPU (h)", "Run wall, summed (h)",
-            "Answer", "Predicted (deg)", "Validation fills (deg)", "Validation mean (deg)", "Validated"]
+            "Answer", "Predicted (deg)", "Validation fills (deg)", "Fills in band", "Validation mean (deg)",
+            "Mean - target ± se (deg)", "Validated"]
     rows = []
     for r in recs:
         ans = ", ".join(f"{k} {v:.4g}" if isinstance(v, (int, float)) else f"{k} {v}"
@@ -122,17 +151,29 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
                      r["cpu_s"] / 3600, r["run_wall_s"] / 3600, ans,
                      "" if r["predicted_deg"] is None else r["predicted_deg"],
                      ", ".join(f"{a:.2f}" for a in r["validation_angles"]) or "-",
+                     "-" if r["fills_in_band"] is None else f"{r['fills_in_band']} / {len(r['validation_angles'])}",
                      "" if r["validation_mean_deg"] is None else r["validation_mean_deg"],
+                     "-" if r["offset_deg"] is None else f"{r['offset_deg']:+.2f} ± {r['offset_se_deg']:.2f}",
                      {True: "yes", False: "no", None: "not yet"}[r["validated"]]])
-    tier = next(iter(tiers), "?")
+    adaptive_recs = [r for r in recs[1:] if r["validated"] is not None]
+    n_val = max([len(r["validation_angles"]) for r in recs] + [1])
+    p_mean, p_each = pass_probability(noise, tol, n_val), pass_probability(noise, tol, 1) ** n_val
+    chance = (f"At this tier one fill scatters by {noise:g}° (pooled sd), so a calibration whose true angle is "
+              f"exactly {target:g}° passes the {n_val}-fill mean test with probability {p_mean:.2f}, and has all "
+              f"{n_val} fills inside the band with probability {p_each:.2f}; the se column uses that pooled sd.")
+    rate = (f" Adaptive calibrations validated: {sum(bool(r['validated']) for r in adaptive_recs)} of "
+            f"{len(adaptive_recs)}." if len(adaptive_recs) > 1 else "")
     tables.write_table(out / "side_by_side", head, rows,
                        f"Calibration side by side (tier `{tier}`, target {target:g} ± {tol:g}°)",
                        note="Validated: the mean of the fresh validation fills within the band, as paper 1 "
-                            "judges its optimum. Cost: the runs' own CPU and wall time, summed over every "
-                            "simulation of the calibration (independent of jobs, interruptions and archives).")
+                            "judges its optimum. " + chance + rate + " Cost: the runs' own CPU and wall time, "
+                            "summed over every simulation of the calibration (independent of jobs, "
+                            "interruptions and archives).")
     _plot(out / "side_by_side.png", recs, target, tol, tier)
     atomic_write_json(out / "side_by_side.json", {"fidelity": tier, "target_deg": target, "tolerance_deg": tol,
-                                                  "calibrations": recs})
+                                                  "fill_noise_sd_deg": noise, "n_validation_fills": n_val,
+                                                  "p_pass_if_on_target": p_mean, "p_all_fills_in_band_if_on_target":
+                                                  p_each, "calibrations": recs})
     return recs
 
 

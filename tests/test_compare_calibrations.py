@@ -70,6 +70,30 @@ def test_a_chain_cut_short_is_compared_as_far_as_it_got(tmp_path):
     assert "| adaptive (ad) | 8 | 0 | 0.24 |" in md                  # against the protocol's 34
 
 
+def test_validation_evidence_and_the_chance_of_passing_on_target(tmp_path):
+    # 2 Phi(0.49 sqrt(3) / 0.86) - 1 = 0.676; one fill: 0.431, so all 3 fills in the band: 0.080
+    assert cc.pass_probability(0.86, 0.49, 3) == pytest.approx(0.6763, abs=1e-4)
+    assert cc.pass_probability(0.86, 0.49, 1) ** 3 == pytest.approx(0.0802, abs=1e-4)
+    assert cc.pass_probability(0.86, 0.0, 3) == 0.0
+    ev = cc.validation_evidence([26.78, 25.80, 22.40], 25.25, 0.49, 0.86)
+    assert ev["fills_in_band"] == 0 and ev["offset_deg"] == pytest.approx(-0.2567, abs=1e-4)
+    assert ev["offset_se_deg"] == pytest.approx(0.86 / 3 ** 0.5)
+    assert ev["true_angle_95"][0] < 25.25 - 0.49 and ev["true_angle_95"][1] > 25.25 + 0.49
+    assert cc.validation_evidence([], 25.25, 0.49, 0.86)["fills_in_band"] is None
+    with pytest.raises(InputError, match="noise_sd: .*accepted: sd > 0"):
+        cc.pass_probability(0.0, 0.49, 3)
+    _chain(tmp_path / "chain")                                       # fills 25.0 / 25.5 / 25.3: all in the band
+    _adaptive(tmp_path / "a1")
+    _adaptive(tmp_path / "a2", angles=(25.1, 25.4, 25.2))
+    chain, a1, a2 = cc.side_by_side(tmp_path / "chain", [tmp_path / "a1", tmp_path / "a2"], tmp_path / "out")
+    assert chain["fills_in_band"] == 3 and a1["fills_in_band"] == 0
+    md = (tmp_path / "out" / "side_by_side.md").read_text()
+    assert "3 / 3" in md and "0 / 3" in md and "+1.95 ± 0.50" in md      # a1: mean 27.2
+    assert "probability 0.68" in md and "probability 0.08" in md and "validated: 1 of 2" in md
+    js = json.loads((tmp_path / "out" / "side_by_side.json").read_text())
+    assert js["p_pass_if_on_target"] == pytest.approx(0.6763, abs=1e-4)
+
+
 def test_bad_input_names_the_field(tmp_path):
     with pytest.raises(InputError, match="chain: .* holds none of the step directories"):
         cc.side_by_side(tmp_path / "nothing", [tmp_path], tmp_path / "out")
