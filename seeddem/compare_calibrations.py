@@ -9,10 +9,13 @@ this session, reused from another study or restored from ``archive/``), the chai
 step (``pb``, ``steepest``, ``bbd``, ``optimize``, ``validate``) and each ``adaptive.json``. A chain that has
 not reached its validation is compared as far as it got and says so. Writes ``<out>/side_by_side.csv/.md``
 (one row per calibration), ``side_by_side.png`` (each method's validation fills against the band, and its
-simulations and CPU hours) and ``side_by_side.json``.
+simulations and their work in clump-steps) and ``side_by_side.json``.
 
 Cost is given as the runs' own CPU and wall seconds, summed: those do not depend on how many jobs ran at
-once, on interruptions or on runs restored from an archive, unlike the wall time of one study call.
+once, on interruptions or on runs restored from an archive, unlike the wall time of one study call. They do
+depend on the machine, and a calibration resumed in another session may have run on a slower one, so the
+simulated work (time steps x seeds, summed) is given beside them, with each calibration's range of
+clump-steps per CPU second that tells the machines apart.
 """
 import argparse
 import json
@@ -30,6 +33,9 @@ from .adaptive import NOISE_SD
 
 CHAIN_STEPS = ("pb", "steepest", "bbd", "validate")
 PROTOCOL_RUNS = {"pb": 12, "steepest": 4, "bbd": 15, "validate": 3}
+#: runs whose clump-steps per CPU second differ by more than this factor were made on different machines
+#: (on one machine, 24 quick lifts of 2026-12-14 at 1-5 jobs on its 2 cores spread by x 1.7: 2.0-3.5e5)
+MIXED_SPEED = 2.0
 
 
 def _read_json(path):
@@ -40,20 +46,38 @@ def _read_json(path):
 
 
 def run_costs(study_dir):
-    """(n done, n failed, CPU s summed, run wall s summed) over ``study_dir/runs/*/result.json``."""
-    done = failed = 0
-    cpu = wall = 0.0
+    """What the runs under ``study_dir/runs/*/result.json`` cost: counts of done and failed runs, CPU and run
+    wall seconds summed, the simulated work in clump-steps (time steps x seeds: the same on any machine) and
+    each done run's speed in clump-steps per CPU second (it tells runs made on machines of different speed
+    apart: the run catalogue cannot, every session's host is called the same)."""
+    c = {"done": 0, "failed": 0, "cpu_s": 0.0, "wall_s": 0.0, "clump_steps": 0.0, "rates": []}
     for f in sorted(Path(study_dir).glob("runs/*/result.json")):
         r = _read_json(f)
         if not isinstance(r, dict):
             continue
-        if r.get("status") == "done":
-            done += 1
-        else:
-            failed += 1
-        cpu += float(r.get("cpu_time_s") or 0.0)
-        wall += float(r.get("wall_time_s") or 0.0)
-    return done, failed, cpu, wall
+        cpu = float(r.get("cpu_time_s") or 0.0)
+        c["done" if r.get("status") == "done" else "failed"] += 1
+        c["cpu_s"] += cpu
+        c["wall_s"] += float(r.get("wall_time_s") or 0.0)
+        work = float(r.get("steps") or 0) * float(r.get("n_seeds_in") or 0)
+        c["clump_steps"] += work
+        if r.get("status") == "done" and work > 0 and cpu > 0:
+            c["rates"].append(work / cpu)
+    return c
+
+
+def _sum_costs(costs):
+    tot = {"done": 0, "failed": 0, "cpu_s": 0.0, "wall_s": 0.0, "clump_steps": 0.0, "rates": []}
+    for c in costs:
+        for k in tot:
+            tot[k] = tot[k] + c[k]
+    return tot
+
+
+def _cost_fields(c):
+    rates = np.asarray(c["rates"], float)
+    return {"cpu_s": c["cpu_s"], "run_wall_s": c["wall_s"], "clump_steps": c["clump_steps"],
+            "clump_steps_per_cpu_s": [float(rates.min()), float(rates.max())] if rates.size else None}
 
 
 def chain_record(root):
@@ -62,11 +86,11 @@ def chain_record(root):
     if not any((root / s).is_dir() for s in CHAIN_STEPS):
         raise InputError("chain", f"{root} holds none of the step directories {', '.join(CHAIN_STEPS)} "
                                   f"(accepted: the OUT of `make calibration`, e.g. results/calibration-quick)")
-    steps, n, nf, cpu, wall = {}, 0, 0, 0.0, 0.0
+    steps, costs = {}, []
     for s in CHAIN_STEPS:
-        d, f, c, w = run_costs(root / s)
-        steps[s] = {"done": d, "failed": f, "of": PROTOCOL_RUNS[s]}
-        n, nf, cpu, wall = n + d, nf + f, cpu + c, wall + w
+        costs.append(run_costs(root / s))
+        steps[s] = {"done": costs[-1]["done"], "failed": costs[-1]["failed"], "of": PROTOCOL_RUNS[s]}
+    cost = _sum_costs(costs)
     opt = _read_json(root / "optimize" / "step.json") or {}
     # the answer: the optimised factors' values (the record's parameters hold the fixed ones too)
     varied = [opt["factors"][s]["parameter"] for s in opt.get("symbols", ()) if s in (opt.get("factors") or {})]
@@ -77,7 +101,7 @@ def chain_record(root):
     angles = list((val.get("angles") or {}).values())
     complete = all(steps[s]["done"] + steps[s]["failed"] >= steps[s]["of"] for s in CHAIN_STEPS) and bool(angles)
     return {"method": "paper 1's chain (PB, steepest ascent, BBD, optimum, validation)", "dir": str(root),
-            "fidelity": fidelity, "n_simulations": n, "n_failed": nf, "cpu_s": cpu, "run_wall_s": wall,
+            "fidelity": fidelity, "n_simulations": cost["done"], "n_failed": cost["failed"], **_cost_fields(cost),
             "steps": steps, "complete": complete, "answer": answer,
             "predicted_deg": opt.get("predicted_deg"), "validation_angles": angles,
             "validation_mean_deg": val.get("mean_deg") if angles else None,
@@ -90,10 +114,10 @@ def adaptive_record(d):
     if not isinstance(rec, dict):
         raise InputError("adaptive", f"{d} has no readable adaptive.json (accepted: the OUT of a finished "
                                      f"`make adaptive`, e.g. results/adaptive-quick-rep02)")
-    n, nf, cpu, wall = run_costs(d)
+    cost = run_costs(d)
     return {"method": f"adaptive ({d.name})",
-            "dir": str(d), "fidelity": rec.get("fidelity"), "n_simulations": rec.get("n_simulations", n),
-            "n_failed": len(rec.get("failed") or []), "cpu_s": cpu, "run_wall_s": wall, "complete": True,
+            "dir": str(d), "fidelity": rec.get("fidelity"), "n_simulations": rec.get("n_simulations", cost["done"]),
+            "n_failed": len(rec.get("failed") or []), **_cost_fields(cost), "complete": True,
             "answer": rec.get("chosen"), "predicted_deg": rec.get("chosen_predicted_deg"),
             "validation_angles": list(rec.get("validation_angles") or []),
             "validation_mean_deg": rec.get("validation_mean_deg"), "validated": rec.get("validated")}
@@ -139,7 +163,7 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
     out.mkdir(parents=True, exist_ok=True)
     ref = recs[0]["n_simulations"] if recs[0]["complete"] else sum(PROTOCOL_RUNS.values())
     head = ["Calibration", "Simulations", "Failed", "Share of the chain's runs", "CPU (h)", "Run wall, summed (h)",
-            "Answer", "Predicted (deg)", "Validation fills (deg)", "Fills in band", "Validation mean (deg)",
+            "Work (1e9 clump-steps)", "Clump-steps per CPU s", "Answer", "Predicted (deg)", "Validation fills (deg)", "Fills in band", "Validation mean (deg)",
             "Mean - target ± se (deg)", "Validated"]
     rows = []
     for r in recs:
@@ -148,7 +172,9 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
         done = "" if r["complete"] else " (so far: " + ", ".join(
             f"{s} {v['done'] + v['failed']}/{v['of']}" for s, v in r["steps"].items()) + ")"
         rows.append([r["method"] + done, r["n_simulations"], r["n_failed"], f"{r['n_simulations'] / ref:.2f}",
-                     r["cpu_s"] / 3600, r["run_wall_s"] / 3600, ans,
+                     r["cpu_s"] / 3600, r["run_wall_s"] / 3600, r["clump_steps"] / 1e9,
+                     "-" if not r["clump_steps_per_cpu_s"] else
+                     "{:.2g}-{:.2g}".format(*r["clump_steps_per_cpu_s"]), ans,
                      "" if r["predicted_deg"] is None else r["predicted_deg"],
                      ", ".join(f"{a:.2f}" for a in r["validation_angles"]) or "-",
                      "-" if r["fills_in_band"] is None else f"{r['fills_in_band']} / {len(r['validation_angles'])}",
@@ -161,12 +187,16 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
     chance = (f"At this tier one fill scatters by {noise:g}° (pooled sd), so a calibration whose true angle is "
               f"exactly {target:g}° passes the {n_val}-fill mean test with probability {p_mean:.2f}, and has all "
               f"{n_val} fills inside the band with probability {p_each:.2f}; the se column uses that pooled sd.")
+    speeds = [x for r in recs if r["clump_steps_per_cpu_s"] for x in r["clump_steps_per_cpu_s"]]
+    mixed = (f" The runs' speeds differ by x {max(speeds) / min(speeds):.1f} (clump-steps per CPU s): they were "
+             f"made on machines of different speed, so compare the work column, not the CPU hours."
+             if speeds and max(speeds) > MIXED_SPEED * min(speeds) else "")
     rate = (f" Adaptive calibrations validated: {sum(bool(r['validated']) for r in adaptive_recs)} of "
             f"{len(adaptive_recs)}." if len(adaptive_recs) > 1 else "")
     tables.write_table(out / "side_by_side", head, rows,
                        f"Calibration side by side (tier `{tier}`, target {target:g} ± {tol:g}°)",
                        note="Validated: the mean of the fresh validation fills within the band, as paper 1 "
-                            "judges its optimum. " + chance + rate + " Cost: the runs' own CPU and wall time, "
+                            "judges its optimum. " + chance + rate + mixed + " Cost: the runs' own CPU and wall time, "
                             "summed over every simulation of the calibration (independent of jobs, "
                             "interruptions and archives).")
     _plot(out / "side_by_side.png", recs, target, tol, tier)
@@ -201,10 +231,10 @@ def _plot(path, recs, target, tol, tier):
     x = np.arange(len(recs))
     a2.bar(x - 0.2, [r["n_simulations"] for r in recs], 0.4, label="simulations")
     a2b = a2.twinx()
-    a2b.bar(x + 0.2, [r["cpu_s"] / 3600 for r in recs], 0.4, color="tab:orange", label="CPU (h)")
+    a2b.bar(x + 0.2, [r["clump_steps"] / 1e9 for r in recs], 0.4, color="tab:orange", label="work")
     a2.set_xticks(x, labels, fontsize=8)
     a2.set_ylabel("simulations")
-    a2b.set_ylabel("CPU hours (orange)")
+    a2b.set_ylabel("work, 1e9 clump-steps (orange)")
     a2.set_title("Cost")
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=120)

@@ -10,11 +10,12 @@ from seeddem import compare_calibrations as cc
 from seeddem.errors import InputError
 
 
-def _runs(d, angles, cpu=100.0, wall=150.0, failed=0):
+def _runs(d, angles, cpu=100.0, wall=150.0, failed=0, steps=None):
     for i, a in enumerate(angles):
         p = d / "runs" / f"r{i:02d}" / "result.json"
         p.parent.mkdir(parents=True)
-        p.write_text(json.dumps({"status": "done", "repose_angle_deg": a, "cpu_time_s": cpu, "wall_time_s": wall}))
+        p.write_text(json.dumps({"status": "done", "repose_angle_deg": a, "cpu_time_s": cpu, "wall_time_s": wall,
+                                 "steps": steps, "n_seeds_in": 1000 if steps else None}))
     for i in range(failed):
         p = d / "runs" / f"f{i:02d}" / "result.json"
         p.parent.mkdir(parents=True)
@@ -92,6 +93,28 @@ def test_validation_evidence_and_the_chance_of_passing_on_target(tmp_path):
     assert "probability 0.68" in md and "probability 0.08" in md and "validated: 1 of 2" in md
     js = json.loads((tmp_path / "out" / "side_by_side.json").read_text())
     assert js["p_pass_if_on_target"] == pytest.approx(0.6763, abs=1e-4)
+
+
+def test_work_is_machine_independent_and_mixed_machine_speeds_are_flagged(tmp_path):
+    _chain(tmp_path / "chain")
+    _adaptive(tmp_path / "ad")
+    # the Box-Behnken runs made again on a machine 3x slower: same steps, 3x the CPU
+    import shutil
+    shutil.rmtree(tmp_path / "chain" / "bbd" / "runs")
+    _runs(tmp_path / "chain" / "bbd", [25.0] * 15, cpu=300.0, steps=100_000)
+    for s in ("pb", "steepest"):
+        shutil.rmtree(tmp_path / "chain" / s / "runs")
+        _runs(tmp_path / "chain" / s, [25.0] * (12 if s == "pb" else 4), cpu=100.0, steps=100_000)
+    chain, ad = cc.side_by_side(tmp_path / "chain", [tmp_path / "ad"], tmp_path / "out")
+    assert chain["clump_steps"] == pytest.approx(31 * 1e8)       # 31 runs; the 3 validation fills carry no steps
+    assert chain["clump_steps_per_cpu_s"] == pytest.approx([1e8 / 300, 1e8 / 100])
+    assert ad["clump_steps"] == 0 and ad["clump_steps_per_cpu_s"] is None
+    md = (tmp_path / "out" / "side_by_side.md").read_text()
+    assert "differ by x 3.0" in md and "compare the work column" in md
+    _runs(tmp_path / "same" / "pb", [25.0] * 12, cpu=100.0, steps=100_000)
+    (tmp_path / "same" / "pb" / "step.json").write_text(json.dumps({"step": "pb", "fidelity": "quick"}))
+    cc.side_by_side(tmp_path / "same", [tmp_path / "ad"], tmp_path / "out2")
+    assert "differ by" not in (tmp_path / "out2" / "side_by_side.md").read_text()
 
 
 def test_bad_input_names_the_field(tmp_path):
