@@ -163,7 +163,7 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
     out.mkdir(parents=True, exist_ok=True)
     ref = recs[0]["n_simulations"] if recs[0]["complete"] else sum(PROTOCOL_RUNS.values())
     head = ["Calibration", "Simulations", "Failed", "Share of the chain's runs", "CPU (h)", "Run wall, summed (h)",
-            "Work (1e9 clump-steps)", "Clump-steps per CPU s", "Answer", "Predicted (deg)", "Validation fills (deg)", "Fills in band", "Validation mean (deg)",
+            "Work (1e9 clump-steps)", "Clump-steps per CPU s (1e5)", "Answer", "Predicted (deg)", "Validation fills (deg)", "Fills in band", "Validation mean (deg)",
             "Mean - target ± se (deg)", "Validated"]
     rows = []
     for r in recs:
@@ -174,7 +174,7 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
         rows.append([r["method"] + done, r["n_simulations"], r["n_failed"], f"{r['n_simulations'] / ref:.2f}",
                      r["cpu_s"] / 3600, r["run_wall_s"] / 3600, r["clump_steps"] / 1e9,
                      "-" if not r["clump_steps_per_cpu_s"] else
-                     "{:.2g}-{:.2g}".format(*r["clump_steps_per_cpu_s"]), ans,
+                     "{:.1f}-{:.1f}".format(*(x / 1e5 for x in r["clump_steps_per_cpu_s"])), ans,
                      "" if r["predicted_deg"] is None else r["predicted_deg"],
                      ", ".join(f"{a:.2f}" for a in r["validation_angles"]) or "-",
                      "-" if r["fills_in_band"] is None else f"{r['fills_in_band']} / {len(r['validation_angles'])}",
