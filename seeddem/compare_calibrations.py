@@ -220,12 +220,14 @@ def _plot(path, recs, target, tol, tier):
         if v:
             a1.plot([i] * len(v), v, "o", color="tab:blue", alpha=0.6)
             a1.plot([i - 0.2, i + 0.2], [np.mean(v)] * 2, color="k", lw=2)
+            lo, hi = r["true_angle_95"]
+            a1.plot([i - 0.1, i - 0.1], [lo, hi], color="k", lw=1)       # 95 % interval of the true angle
         if r["predicted_deg"] is not None:
             a1.plot(i + 0.25, r["predicted_deg"], "x", color="tab:red")
         labels.append(("paper 1's chain" + ("" if r["complete"] else " (so far)")) if i == 0 else f"adaptive {i}")
     a1.set_xticks(range(len(recs)), labels, fontsize=8)
     a1.set_xlim(-0.5, len(recs) - 0.4)
-    a1.set_ylabel("repose angle (deg): fills o, mean -, predicted x")
+    a1.set_ylabel("repose angle (deg): fills o, mean - (| its 95 %), predicted x")
     a1.set_title(f"Validation at tier {tier}")
     a1.legend(fontsize=8, loc="best")
     x = np.arange(len(recs))
