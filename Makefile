@@ -26,7 +26,7 @@ help:
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
 	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
-	@echo "make archive STUDY=\"results/a results/b\" TO=archive/name - pack a study's finished runs for git"
+	@echo "make archive STUDY=\"results/a results/b\" TO=archive/name - pack studies' finished runs for git (a chain's OUT packs each step)"
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
 	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
 

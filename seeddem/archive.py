@@ -59,12 +59,17 @@ def _copy_run_files(src, dst, old, new, skip=()):
 
 def done_runs(cat, study_dirs):
     """{key: (catalogue row, [(study, name), ...])} of every done run of the given study directories."""
-    out = {}
+    out, known = {}, cat.studies()
+    sids = []
     for sd in study_dirs:
         sid = str(Path(sd).resolve())
-        if sid not in cat.studies():
+        # a directory holding studies (the chain's OUT: pb/, steepest/, bbd/, ...) stands for all of them
+        inside = [k for k in known if k.startswith(sid + os.sep)]
+        if sid not in known and not inside:
             raise InputError("study", f"{sd} is not in the catalogue {cat.path} (accepted: a study directory "
-                             f"that has run, e.g. one of: {', '.join(cat.studies()[:5]) or 'none yet'})")
+                             f"that has run, or one holding such, e.g. one of: {', '.join(known[:5]) or 'none yet'})")
+        sids += [sid] if sid in known else inside
+    for sid in sids:
         for row in cat.study_rows(sid):
             if row["status"] != "done" or not row["result_path"] or not Path(row["result_path"]).exists():
                 continue

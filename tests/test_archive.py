@@ -14,12 +14,12 @@ from seeddem.io import atomic_write_json
 SCENE = "single_drop.py"
 
 
-def _done_run(tmp_path, db, name, seed, value):
+def _done_run(tmp_path, db, name, seed, value, study_dir="s1"):
     """A run of study s1 finished as the runner leaves it (result file, catalogue row), without simulating."""
     runs = [(name, {"fidelity": "smoke", "seed": seed, "n_orientations": 2})]
-    r = study.prepare_runs(SCENE, runs, tmp_path / "s1")[0]
+    r = study.prepare_runs(SCENE, runs, tmp_path / study_dir)[0]
     cat = C.Catalogue(db)
-    cat.register((tmp_path / "s1").resolve(), name, r.key, r.script, r.full, r.comp, r.wd)
+    cat.register((tmp_path / study_dir).resolve(), name, r.key, r.script, r.full, r.comp, r.wd)
     cat.claim(r.key, C.this_owner(), "local")
     atomic_write_json(r.wd / "result.json", {"status": "done", "e_rebound_mean": value, "wall_time_s": 7.0,
                                              "params": {"output": str((r.wd / "result.json").resolve())}})
@@ -80,6 +80,18 @@ def test_a_run_the_current_code_would_not_make_is_not_restored(tmp_path, no_yade
     assert out["restored"] == [] and out["stale"][0][0] == r.key and "scene code" in out["stale"][0][1]
     res = study.run_study(SCENE, runs, tmp_path / "s2", catalogue=db2, log=None)["a"]
     assert not res.ok and "cannot start" in res.reason                               # simulated again
+
+
+def test_a_directory_holding_studies_packs_each_of_them(tmp_path, no_yade):
+    # the chain's OUT holds one study per step (pb/, steepest/, ...) and files of its own
+    db = tmp_path / "cat.sqlite"
+    _, r1 = _done_run(tmp_path, db, "pb01", 1, 0.40, study_dir="chain/pb")
+    _, r2 = _done_run(tmp_path, db, "sa01", 2, 0.41, study_dir="chain/steepest")
+    (tmp_path / "chain" / "calibration").mkdir()
+    assert archive.pack([tmp_path / "chain"], tmp_path / "arch", db, log=None) == (2, 0)
+    assert {p.name for p in (tmp_path / "arch").iterdir()} == {r1.key, r2.key}
+    with pytest.raises(InputError, match="study: .*calibration is not in the catalogue"):
+        archive.pack([tmp_path / "chain" / "calibration"], tmp_path / "arch", db, log=None)
 
 
 def test_bad_archive_input_names_the_field(tmp_path, no_yade):
