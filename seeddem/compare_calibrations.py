@@ -13,9 +13,10 @@ simulations and their work in clump-steps) and ``side_by_side.json``.
 
 Cost is given as the runs' own CPU and wall seconds, summed: those do not depend on how many jobs ran at
 once, on interruptions or on runs restored from an archive, unlike the wall time of one study call. They do
-depend on the machine, and a calibration resumed in another session may have run on a slower one, so the
-simulated work (time steps x seeds, summed) is given beside them, with each calibration's range of
-clump-steps per CPU second that tells the machines apart.
+depend on the machine's speed, which changes: a calibration resumed in another session ran on another
+machine, and this shared machine's own speed varies by x 2-3 over an hour. So the simulated work (time
+steps x seeds, summed: the same on any machine) is given beside them, with each calibration's range of
+clump-steps per CPU second that shows how far its CPU hours can be trusted.
 """
 import argparse
 import json
@@ -33,8 +34,9 @@ from .adaptive import NOISE_SD
 
 CHAIN_STEPS = ("pb", "steepest", "bbd", "validate")
 PROTOCOL_RUNS = {"pb": 12, "steepest": 4, "bbd": 15, "validate": 3}
-#: runs whose clump-steps per CPU second differ by more than this factor were made on different machines
-#: (on one machine, 24 quick lifts of 2026-12-14 at 1-5 jobs on its 2 cores spread by x 1.7: 2.0-3.5e5)
+#: runs whose clump-steps per CPU second differ by more than this factor ran at different machine speeds,
+#: and their CPU hours do not compare (24 quick lifts of 2026-12-14 spread by x 1.7, 2.0-3.5e5; those of
+#: 2026-12-21 by x 2.7, 0.9-2.4e5, as the shared host's speed changed within the hour)
 MIXED_SPEED = 2.0
 
 
@@ -48,8 +50,8 @@ def _read_json(path):
 def run_costs(study_dir):
     """What the runs under ``study_dir/runs/*/result.json`` cost: counts of done and failed runs, CPU and run
     wall seconds summed, the simulated work in clump-steps (time steps x seeds: the same on any machine) and
-    each done run's speed in clump-steps per CPU second (it tells runs made on machines of different speed
-    apart: the run catalogue cannot, every session's host is called the same)."""
+    each done run's speed in clump-steps per CPU second (it shows runs made at different machine speeds: the
+    run catalogue cannot, every session's host is called the same)."""
     c = {"done": 0, "failed": 0, "cpu_s": 0.0, "wall_s": 0.0, "clump_steps": 0.0, "rates": []}
     for f in sorted(Path(study_dir).glob("runs/*/result.json")):
         r = _read_json(f)
@@ -188,8 +190,8 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
               f"exactly {target:g}° passes the {n_val}-fill mean test with probability {p_mean:.2f}, and has all "
               f"{n_val} fills inside the band with probability {p_each:.2f}; the se column uses that pooled sd.")
     speeds = [x for r in recs if r["clump_steps_per_cpu_s"] for x in r["clump_steps_per_cpu_s"]]
-    mixed = (f" The runs' speeds differ by x {max(speeds) / min(speeds):.1f} (clump-steps per CPU s): they were "
-             f"made on machines of different speed, so compare the work column, not the CPU hours."
+    mixed = (f" The runs' speeds differ by x {max(speeds) / min(speeds):.1f} (clump-steps per CPU s): they ran at "
+             f"different machine speeds, so compare the work column, not the CPU hours."
              if speeds and max(speeds) > MIXED_SPEED * min(speeds) else "")
     rate = (f" Adaptive calibrations validated: {sum(bool(r['validated']) for r in adaptive_recs)} of "
             f"{len(adaptive_recs)}." if len(adaptive_recs) > 1 else "")
