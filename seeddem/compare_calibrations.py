@@ -165,8 +165,8 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
     out.mkdir(parents=True, exist_ok=True)
     ref = recs[0]["n_simulations"] if recs[0]["complete"] else sum(PROTOCOL_RUNS.values())
     head = ["Calibration", "Simulations", "Failed", "Share of the chain's runs", "CPU (h)", "Run wall, summed (h)",
-            "Work (1e9 clump-steps)", "Clump-steps per CPU s (1e5)", "Answer", "Predicted (deg)", "Validation fills (deg)", "Fills in band", "Validation mean (deg)",
-            "Mean - target ± se (deg)", "Validated"]
+            "Work (1e9 clump-steps)", "Clump-steps per CPU s (1e5)", "Answer", "Predicted (deg)",
+            "Validation fills (deg)", "Fills in band", "Validation mean (deg)", "Mean - target ± se (deg)", "Validated"]
     rows = []
     for r in recs:
         ans = ", ".join(f"{k} {v:.4g}" if isinstance(v, (int, float)) else f"{k} {v}"
@@ -200,7 +200,7 @@ def side_by_side(chain, adaptive, out, target=None, tol=None):
                        note="Validated: the mean of the fresh validation fills within the band, as paper 1 "
                             "judges its optimum. " + chance + rate + mixed + " Cost: the runs' own CPU and wall time, "
                             "summed over every simulation of the calibration (independent of jobs, "
-                            "interruptions and archives).")
+                            "interruptions and archives, not of the machine's speed: the work column is).")
     _plot(out / "side_by_side.png", recs, target, tol, tier)
     atomic_write_json(out / "side_by_side.json", {"fidelity": tier, "target_deg": target, "tolerance_deg": tol,
                                                   "fill_noise_sd_deg": noise, "n_validation_fills": n_val,
