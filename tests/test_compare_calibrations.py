@@ -3,6 +3,7 @@ study directories written by hand as the runners leave them (no simulator here):
 summed CPU and wall time, a chain cut short is compared as far as it got, tiers must agree, bad input is
 named. The real-YADE use is in tests/test_adaptive_yade.py."""
 import json
+import shutil
 
 import pytest
 
@@ -99,7 +100,6 @@ def test_work_is_machine_independent_and_mixed_machine_speeds_are_flagged(tmp_pa
     _chain(tmp_path / "chain")
     _adaptive(tmp_path / "ad")
     # the Box-Behnken runs made again on a machine 3x slower: same steps, 3x the CPU
-    import shutil
     shutil.rmtree(tmp_path / "chain" / "bbd" / "runs")
     _runs(tmp_path / "chain" / "bbd", [25.0] * 15, cpu=300.0, steps=100_000)
     for s in ("pb", "steepest"):
