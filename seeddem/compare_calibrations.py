@@ -24,13 +24,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import norm
 
 from . import paperdata as P
 from . import tables
 from .errors import InputError
 from .io import atomic_savefig, atomic_write_json
 from .adaptive import NOISE_SD
+from .surrogate import band_probability
 
 CHAIN_STEPS = ("pb", "steepest", "bbd", "validate")
 PROTOCOL_RUNS = {"pb": 12, "steepest": 4, "bbd": 15, "validate": 3}
@@ -131,7 +131,7 @@ def pass_probability(noise_sd, tol, n):
     if noise_sd <= 0 or tol < 0 or n < 1:
         raise InputError("noise_sd", f"sd {noise_sd}, tolerance {tol}, fills {n} (accepted: sd > 0, "
                                      f"tolerance >= 0, fills >= 1)")
-    return float(2.0 * norm.cdf(tol * np.sqrt(n) / noise_sd) - 1.0)
+    return float(band_probability(0.0, noise_sd / np.sqrt(n), 0.0, tol))
 
 
 def validation_evidence(angles, target, tol, noise_sd):
