@@ -34,7 +34,7 @@ setup:
 	@./scripts/setup.sh
 
 test: setup
-	$(PYTEST) -q tests
+	$(PYTEST) -q --durations=15 tests
 
 # analysis-only tests (no YADE runs), for quick iteration
 test-fast: setup
