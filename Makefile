@@ -9,7 +9,7 @@ JOBS    ?= 1
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
-	@echo "make test      - the test suite (drives real YADE at smoke fidelity)"
+	@echo "make test      - the test suite (drives real YADE at smoke fidelity; analysis tests under 2 numeric kernels)"
 	@echo "make geometry  - seed meshes, sphere packings, clump templates, fidelity report (geometry/)"
 	@echo "make angle PILE=pile.csv - both repose-angle estimators on any saved pile"
 	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json] - one cylinder lift setting, several fills"
@@ -33,8 +33,15 @@ help:
 setup:
 	@./scripts/setup.sh
 
+# Results must not depend on the machine's numeric kernel (issue 27): the whole suite runs under one OpenBLAS
+# kernel and the analysis-only tests again under a second, older one, whatever the host sets. On this
+# project's machines (AMD EPYC) the two gave different SLSQP paths; a test that differs beyond its tolerance fails.
+KERNEL_A := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo Haswell || (grep -qw avx /proc/cpuinfo 2>/dev/null && echo Sandybridge || echo Nehalem))
+KERNEL_B := Prescott
 test: setup
-	$(PYTEST) -q --durations=15 tests
+	OPENBLAS_CORETYPE=$(KERNEL_A) $(PYTEST) -q --durations=15 tests
+	@echo "make test: the analysis-only tests again under a second numeric kernel (OPENBLAS_CORETYPE=$(KERNEL_B))"
+	OPENBLAS_CORETYPE=$(KERNEL_B) $(PYTEST) -q -m "not yade" tests
 
 # analysis-only tests (no YADE runs), for quick iteration
 test-fast: setup

@@ -637,27 +637,9 @@ def step_bbd(out, fidelity="smoke", source="sim", jobs=1, allow_missing=False, o
 # ---------------------------------------------------------------------------------------------- optimize
 
 def optimum_near_centre(fit, bounds, target, tol):
-    """The point predicting ``target`` nearest the design centre (coded distance), or - when the box never
-    reaches the target - the point closest to it. Returns (x_actual, y_pred, reached)."""
-    from scipy import optimize as sopt
-    b = np.asarray(bounds, float)
-    zl, zh = (b[:, 0] - fit.center) / fit.half_range, (b[:, 1] - fit.center) / fit.half_range
-    iso = stats.target_region(fit, bounds, target, 0.02 * tol)
-    if iso.points.shape[0] == 0:
-        x, yv = stats.rsm_optimum(fit, bounds, "target", target)
-        return x, yv, abs(yv - target) <= 1e-6 * max(1.0, abs(target))
-    z_iso = fit.to_coded(iso.points)
-    order = np.argsort(np.linalg.norm(z_iso, axis=1))[:8]
-    best = None
-    for z0 in z_iso[order]:
-        r = sopt.minimize(lambda z: float(z @ z), z0, method="SLSQP", bounds=list(zip(zl, zh)),
-                          constraints=[{"type": "eq", "fun": lambda z: fit.predict_coded(z[None, :])[0] - target}],
-                          options={"ftol": 1e-12, "maxiter": 200})
-        zz = r.x if r.success and abs(fit.predict_coded(r.x[None, :])[0] - target) < 1e-6 else z0
-        if best is None or zz @ zz < best @ best:
-            best = zz
-    x = fit.center + best * fit.half_range
-    return x, float(fit.predict(x[None, :])[0]), True
+    """The optimum of paper 1's step: the point predicting ``target`` nearest the design centre
+    (:func:`seeddem.stats.optimum_nearest_centre`, started from the grid points within 0.02 tol of it)."""
+    return stats.optimum_nearest_centre(fit, bounds, target, 0.02 * tol)
 
 
 def _prediction_se(fit, x):
@@ -756,7 +738,14 @@ def step_optimize(out, source="sim", allow_missing=False, prev=None, factors=Non
     an = stats.anova_table(fit)
     bounds = spec.bounds()
     syms = [f.symbol for f in spec.real_factors]
-    x_opt, y_opt, reached = optimum_near_centre(fit, bounds, TARGET, TOL)
+    found = optimum_near_centre(fit, bounds, TARGET, TOL)
+    x_opt, y_opt, reached = found.x, found.predicted, found.reached
+    if reached:
+        what = "Optimum"
+    elif found.starts:
+        what = f"Approximate point (no optimiser start converged; misses the target by {found.miss:.3g}°)"
+    else:
+        what = f"Closest point to the target (the box never reaches it; misses by {found.miss:.3g}°)"
     se_mean, se_new = _prediction_se(fit, x_opt)
     region = stats.target_region(fit, bounds, TARGET, TOL)
     study_paper._write_region(out, spec, region)
@@ -772,7 +761,7 @@ def step_optimize(out, source="sim", allow_missing=False, prev=None, factors=Non
             for f, v, r in zip(spec.real_factors, x_opt, x_rep)]
     tables.write_table(out / "optimum", ("Symbol", "Factor", "Scene parameter", "Optimum", "Reported (4 s.f.)",
                                          "Box low", "Box high"), rows,
-                       f"Optimum: predicted repose angle {y_opt:.3f}° (target {TARGET:g}°), nearest the design centre",
+                       f"{what}: predicted repose angle {y_opt:.3f}° (target {TARGET:g}°), nearest the design centre",
                        formats={3: lambda v: f"{v:.6g}", 4: lambda v: f"{v:.4g}"})
     _contours_through(out, fit, bounds, x_opt, TARGET, TOL, fit.x_actual, syms)
     _region_plot(out, region, bounds, x_opt, syms)
@@ -788,6 +777,7 @@ def step_optimize(out, source="sim", allow_missing=False, prev=None, factors=Non
                optimum={s: float(v) for s, v in zip(syms, x_opt)},
                optimum_reported={s: float(v) for s, v in zip(syms, x_rep)},
                predicted_deg=float(y_opt), predicted_se_mean=se_mean, predicted_se_new=se_new, target_reached=reached,
+               target_miss_deg=float(found.miss), optimum_search=found.record(),
                parameters=params, factors={f.symbol: {"name": f.name, "parameter": f.parameter, "low": f.low,
                                                       "high": f.high} for f in spec.real_factors},
                region={"n_points": int(len(region.points)), "fraction_of_box": region.fraction_of_box,
@@ -799,8 +789,9 @@ def step_optimize(out, source="sim", allow_missing=False, prev=None, factors=Non
     rec["wall_time_s"] = time.time() - t0
     lines = [f"Fit of the repose angle on {len(y)} Box-Behnken runs ({data.source}): R² {an.stats['R²']:.3f}, "
              f"adjusted {an.stats['Adjusted R²']:.3f}, residual sd {math.sqrt(fit.mse):.3f}°.",
-             ("**Optimum** (predicts the target; of all such points the one nearest the design centre): "
-              if reached else f"**The box never reaches {TARGET:g}°**; the closest point: ")
+             ("**Optimum** (predicts the target; of all such points the one nearest the design centre; "
+              f"{found.method}, start {found.start + 1} of {len(found.starts)}): " if reached
+              else f"**{what}**, not an optimum: ")
              + ", ".join(f"{f.symbol} ({f.parameter}) = {v:.4g}" for f, v in zip(spec.real_factors, x_opt))
              + f" -> predicted {y_opt:.2f}° (s.e. of the mean {se_mean:.2f}°, of one new run {se_new:.2f}°).",
              f"Target region {TARGET:g} ± {TOL:g}°: " + region.statement(),
@@ -880,6 +871,10 @@ def step_validate(out, fidelity="smoke", source="sim", jobs=1, allow_missing=Fal
         pred, pred_se = op["predicted_deg"], op["predicted_se_new"]
         rec.update(n_runs=len(results), n_simulated=n_sim, failed=failed, runs_csv=str(runs_csv),
                    parameters=op["parameters"], optimum_source=op["source"])
+        if not op.get("target_reached", True):
+            lines.append(f"NOTE: these parameters are not an optimum: the optimize step's point misses the target by "
+                         f"{op.get('target_miss_deg', float('nan')):.3g}° ({op.get('optimum_search', {}).get('method')}).")
+            rec["optimum_approximate"] = True
         if op.get("fidelity") not in (None, fidelity):
             lines.append(f"NOTE: the optimum comes from tier {op['fidelity']!r} runs, these run at {fidelity!r}.")
     elif source == "paper":

@@ -1,4 +1,6 @@
-"""One error type for bad input: it names the field and the accepted range, in one line."""
+"""The package's two error types: bad input (it names the field and the accepted range, in one line), and an
+optimiser that did not converge (it names the search and what the optimiser said), which is reported and never
+silently replaced by a point the optimiser did not accept."""
 
 
 class InputError(ValueError):
@@ -25,3 +27,13 @@ def require_range(field, value, lo=None, hi=None, lo_open=False, hi_open=False, 
     if bad:
         raise InputError(field, f"must be {kind} in {rng}, got {value!r}")
     return int(v) if integer else v
+
+
+class OptimiserFailure(RuntimeError):
+    """No start of a numerical search converged; ``what`` names the search, ``messages`` what scipy said."""
+
+    def __init__(self, what, messages):
+        self.what = what
+        self.messages = list(messages)
+        distinct = sorted(set(self.messages))
+        super().__init__(f"{what}: no start converged ({len(self.messages)} tried; scipy: {'; '.join(distinct)})")

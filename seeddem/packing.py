@@ -135,6 +135,8 @@ def _fill_energy(x, r, solid):
 
 
 def _relax(X, r, solid):
+    # the caller accepts a relaxed packing only through its measured overlap (_violation), so an iteration cap
+    # reached here cannot pass a bad packing
     res = minimize(_fill_energy, X.ravel(), args=(r, solid), jac=True, method="L-BFGS-B",
                    options={"maxiter": 3000, "gtol": 1e-14, "ftol": 1e-16})
     return res.x.reshape(-1, 3)
@@ -450,8 +452,10 @@ def fit_spheres(mesh, n_spheres, seed=0, density=DEFAULT_DENSITY, name=None, sou
     for k in range(len(cfg["tau"])):
         res, npts = stage(x, k)
         x = res.x
+        # a continuation stage may stop at its iteration cap by design; recorded, and the template's fit is
+        # judged by the IoU computed afterwards, not by the optimiser's own verdict
         history.append({"tau_rel": cfg["tau"][k], "points": npts, "iterations": int(res.nit),
-                        "loss": float(res.fun)})
+                        "loss": float(res.fun), "converged": bool(res.success), "message": str(res.message)})
     spheres = x.reshape(-1, 4) * L
     spheres = spheres[np.argsort(-spheres[:, 3], kind="stable")]  # largest first, for readability
     radius_scale = 1.0

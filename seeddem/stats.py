@@ -5,7 +5,7 @@ Screening (two-level, +-1 coded designs such as Plackett-Burman)
 Response surfaces (full quadratic etc., any number of factors)
     :func:`model_terms`, :func:`model_matrix`, :func:`rsm_fit` (coded and actual coefficients),
     :func:`anova_table` (partial / type-III SS, lack of fit vs pure error), :func:`fit_statistics`,
-    :func:`rsm_optimum`, :func:`target_region`, :func:`compare_published_equation`,
+    :func:`rsm_optimum`, :func:`optimum_nearest_centre`, :func:`target_region`, :func:`compare_published_equation`,
     :func:`coded_to_actual_coefficients`, :func:`actual_to_coded_coefficients`
 Orthogonal tests and lines
     :func:`range_analysis`, :func:`linear_fit`, :func:`inverse_linear`, :func:`relative_error_pct`
@@ -14,13 +14,14 @@ Everything takes and returns plain numbers / numpy arrays and small frozen datac
 """
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import optimize
 from scipy import stats as sps
 
-from .errors import InputError
+from .errors import InputError, OptimiserFailure
 
 
 def _vector(name, y):
@@ -463,7 +464,9 @@ def rsm_optimum(fit, bounds, goal="min", target=None, n_starts=24, seed=0):
     """Best point of a fitted surface inside ``bounds`` (k x 2, actual), multi-start L-BFGS-B in coded units.
 
     goal 'min' / 'max' / 'target' (minimise (y - target)^2; the solution set is then usually a surface and
-    the point returned is only one member of it - see :func:`target_region`). Returns (x_actual, y_pred).
+    the point returned is only one member of it - see :func:`optimum_nearest_centre`). Only starts that
+    converge count; if none does, :class:`OptimiserFailure` is raised rather than a best guess returned.
+    Returns (x_actual, y_pred).
     """
     if goal not in ("min", "max", "target"):
         raise InputError("goal", f"must be one of ['min', 'max', 'target'], got {goal!r}")
@@ -480,13 +483,103 @@ def rsm_optimum(fit, bounds, goal="min", target=None, n_starts=24, seed=0):
     rng = np.random.default_rng(seed)
     starts = [0.5 * (zl + zh)] + [np.where(np.array(c), zh, zl) for c in itertools.product((0, 1), repeat=k)]
     starts += list(zl + rng.random((n_starts, k)) * (zh - zl))
-    best = None
+    best, messages = None, []
     for z0 in starts:
         r = optimize.minimize(obj, z0, method="L-BFGS-B", bounds=list(zip(zl, zh)))
-        if best is None or r.fun < best.fun:
+        messages.append(str(r.message))
+        if r.success and (best is None or r.fun < best.fun):
             best = r
+    if best is None:
+        raise OptimiserFailure(f"rsm_optimum (goal {goal!r})", messages)
     x = fit.center + best.x * fit.half_range
     return x, float(fit.predict(x[None, :])[0])
+
+
+#: a point "meets the target" when its prediction is within this of it (response units, e.g. degrees)
+TARGET_ACCEPT = 1e-6
+
+
+@dataclass(frozen=True)
+class TargetOptimum:
+    """The point predicting the target nearest the design centre, and how it was found.
+
+    ``reached`` is True only for a point an optimiser converged to that meets the target within
+    :data:`TARGET_ACCEPT`; otherwise ``x`` is an approximate point, ``miss`` says by how much it misses, and
+    ``method`` says what it is. ``starts`` records every start (coded z0, method, converged, message,
+    iterations, miss, coded distance from the centre)."""
+    x: np.ndarray
+    predicted: float
+    reached: bool
+    miss: float
+    method: str
+    start: object                 # index into ``starts`` of the start the point came from (None: no start)
+    starts: tuple
+
+    def record(self):
+        return {"method": self.method, "reached": self.reached, "miss": self.miss, "start": self.start,
+                "n_starts": len(self.starts), "n_converged": sum(s["converged"] for s in self.starts),
+                "starts": list(self.starts)}
+
+
+def _min_norm_on_target(fit, z0, zl, zh, target, method):
+    """min |z|^2 subject to prediction(z) = target inside the coded box, from z0 (SLSQP or trust-constr)."""
+    con_fun = lambda z: fit.predict_coded(z[None, :])[0] - target  # noqa: E731
+    if method == "SLSQP":
+        r = optimize.minimize(lambda z: float(z @ z), z0, jac=lambda z: 2 * z, method="SLSQP",
+                              bounds=list(zip(zl, zh)), constraints=[{"type": "eq", "fun": con_fun}],
+                              options={"ftol": 1e-12, "maxiter": 200})
+    else:
+        with warnings.catch_warnings():      # its quasi-Newton constraint Hessian warns on a quadratic; harmless
+            warnings.simplefilter("ignore", UserWarning)
+            r = optimize.minimize(lambda z: float(z @ z), z0, jac=lambda z: 2 * z,
+                                  hess=lambda z: 2 * np.eye(len(z)), method="trust-constr",
+                                  bounds=optimize.Bounds(zl, zh),
+                                  constraints=[optimize.NonlinearConstraint(con_fun, 0.0, 0.0)],
+                                  options={"gtol": 1e-10, "xtol": 1e-12, "maxiter": 2000})
+    miss = abs(float(con_fun(r.x)))
+    inside = bool(np.all(r.x >= zl - 1e-9) and np.all(r.x <= zh + 1e-9))
+    return r, miss, bool(r.success) and miss <= TARGET_ACCEPT and inside
+
+
+def optimum_nearest_centre(fit, bounds, target, starts_grid_tol, n_starts=8):
+    """The point predicting ``target`` nearest the design centre (coded distance), as :class:`TargetOptimum`.
+
+    Starts: the ``n_starts`` grid points nearest the centre whose prediction is within ``starts_grid_tol`` of
+    the target. Each runs SLSQP; a start counts only if it converges onto the target. If none does, every start
+    is polished with trust-constr. If that fails too, the grid start nearest the centre is returned as an
+    approximate point (``reached`` False, its miss stated). When no grid point is near the target at all, the
+    box's closest point to it (:func:`rsm_optimum`) is returned, ``reached`` only if it meets the target."""
+    b = np.asarray(bounds, float)
+    zl, zh = (b[:, 0] - fit.center) / fit.half_range, (b[:, 1] - fit.center) / fit.half_range
+    iso = target_region(fit, bounds, target, starts_grid_tol)
+    if iso.points.shape[0] == 0:
+        x, yv = rsm_optimum(fit, bounds, "target", target)
+        miss = abs(yv - target)
+        return TargetOptimum(x, yv, miss <= TARGET_ACCEPT, miss, "closest point of the box (L-BFGS-B on the "
+                             "squared miss)", None, ())
+    z_iso = fit.to_coded(iso.points)
+    order = np.argsort(np.linalg.norm(z_iso, axis=1), kind="stable")[:n_starts]
+    starts, accepted = [], []
+    for method in ("SLSQP", "trust-constr"):
+        for z0 in z_iso[order]:
+            r, miss, ok = _min_norm_on_target(fit, z0, zl, zh, target, method)
+            starts.append({"z0": [float(v) for v in z0], "method": method, "converged": ok,
+                           "message": str(r.message), "iterations": int(getattr(r, "nit", 0) or 0),
+                           "miss": miss, "distance": float(np.linalg.norm(r.x))})
+            if ok:
+                accepted.append((float(r.x @ r.x), len(starts) - 1, r.x))
+        if accepted:
+            break
+    if accepted:
+        _, i, z = min(accepted, key=lambda a: a[0])
+        x = fit.center + z * fit.half_range
+        yv = float(fit.predict(x[None, :])[0])
+        return TargetOptimum(x, yv, True, abs(yv - target), starts[i]["method"], i, tuple(starts))
+    z0 = z_iso[order[0]]
+    x = fit.center + z0 * fit.half_range
+    yv = float(fit.predict(x[None, :])[0])
+    return TargetOptimum(x, yv, False, abs(yv - target), "grid point nearest the centre (no start converged)",
+                         None, tuple(starts))
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,8 @@ import numpy as np
 from scipy import linalg, optimize
 from scipy.stats import norm
 
+from .errors import OptimiserFailure
+
 #: prior length scale in coded units: the deviation from the linear trend varies over about the half box
 LENGTH_SCALE = 1.0
 #: prior amplitude (response units) of that deviation, used until there are enough runs to estimate it
@@ -78,6 +80,8 @@ def gp_fit(X, y, noise_sd, length_scale=LENGTH_SCALE, signal_sd=None, linear=Tru
             lo, hi = np.log(SIGNAL_SD_BOUNDS)
             res = optimize.minimize_scalar(_restricted_nll, bounds=(lo, hi), method="bounded",
                                            args=(X, y, noise_sd, length_scale, linear))
+            if not res.success:      # reported, never replaced by the prior
+                raise OptimiserFailure("gp_fit: restricted-likelihood estimate of signal_sd", [str(res.message)])
             signal_sd, estimated = float(math.exp(res.x)), True
         else:
             signal_sd = SIGNAL_SD_PRIOR

@@ -253,3 +253,24 @@ def test_simulated_chain_logic_with_a_stand_in_simulator(tmp_path, monkeypatch):
     assert rec["n_simulated"] == rec["n_runs"] == 12 + sa["n_runs"] + 15 + 3
     again = cal.calibration(root, fidelity="smoke", log=None)          # resumable: nothing to simulate
     assert again["n_simulated"] == 0 and again["optimum"] == rec["optimum"]
+
+
+def test_optimize_step_with_no_converged_start_is_not_an_optimum(tmp_path, monkeypatch):
+    """(issue 27) If every optimiser start fails, the step reports an approximate point, never 'the optimum',
+    and the validation that follows says so."""
+    from scipy import optimize as so
+    from seeddem import stats
+    real = so.minimize
+
+    def failing(fun, x0, *a, method=None, **kw):
+        r = real(fun, x0, *a, method=method, **kw)
+        if method in ("SLSQP", "trust-constr"):
+            r.success, r.message = False, "Iteration limit reached (forced by the test)"
+        return r
+    monkeypatch.setattr(stats.optimize, "minimize", failing)
+    op = cal.step_optimize(tmp_path / "optimize", source="paper", log=None)
+    assert op["target_reached"] is False and 0 < op["target_miss_deg"] <= 0.02 * cal.TOL
+    assert op["optimum_search"]["n_converged"] == 0 and "no start converged" in op["optimum_search"]["method"]
+    text = (tmp_path / "optimize" / "summary.md").read_text()
+    assert "**Optimum**" not in text and "not an optimum" in text
+    assert "Approximate point" in (tmp_path / "optimize" / "optimum.md").read_text()

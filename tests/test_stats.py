@@ -226,3 +226,68 @@ def test_tables_layout_and_atomic_files(tmp_path):
     h, rows = tables.coefficient_rows(fit)
     assert h[1] == "Coefficient Estimate" and rows[1][6] == pytest.approx(1.0)   # orthogonal: VIF 1 for D
     assert not list(tmp_path.glob("*.tmp"))
+
+
+# ---------------------------------------------------------------------------------------------- optimiser failure
+# (issue 27) An optimiser's failure must be reported, never silently replaced. These tests force scipy's
+# optimisers to fail, as SLSQP does on some numeric kernels (OpenBLAS Haswell/Zen: "Iteration limit reached").
+
+def _paper1_bbd_fit():
+    from seeddem import paperdata as P
+    x = np.array([row[:3] for row in P.TABLE5_BBD], float)
+    y = np.array([row[3] for row in P.TABLE5_BBD], float)
+    return stats.rsm_fit(x, y, [0.36, 0.032, 0.45], [0.6, 0.064, 0.55], "DHF"), [[0.36, 0.6], [0.032, 0.064],
+                                                                               [0.45, 0.55]]
+
+
+def _failing(monkeypatch, fail):
+    """Make scipy.optimize.minimize (as stats uses it) return a failed result whenever fail(method, call) holds."""
+    from scipy import optimize as so
+    real, calls = so.minimize, []
+
+    def fake(fun, x0, *a, method=None, **kw):
+        calls.append(method)
+        r = real(fun, x0, *a, method=method, **kw)
+        if fail(method, len(calls) - 1):
+            r.success, r.message, r.x = False, "Iteration limit reached (forced by the test)", np.asarray(x0) + 1e-3
+        return r
+    monkeypatch.setattr(stats.optimize, "minimize", fake)
+    return calls
+
+
+def test_nearest_centre_optimum_ignores_a_start_that_did_not_converge(monkeypatch):
+    fit, bounds = _paper1_bbd_fit()
+    clean = stats.optimum_nearest_centre(fit, bounds, 25.25, 0.0098)
+    _failing(monkeypatch, lambda method, call: call == 0)       # the start nearest the centre fails
+    found = stats.optimum_nearest_centre(fit, bounds, 25.25, 0.0098)
+    assert found.reached and found.method == "SLSQP" and found.start != 0
+    assert not found.starts[0]["converged"] and "Iteration limit" in found.starts[0]["message"]
+    assert abs(found.predicted - 25.25) <= stats.TARGET_ACCEPT
+    assert np.allclose(found.x, clean.x, rtol=1e-6)
+
+
+def test_nearest_centre_optimum_polishes_with_trust_constr_when_slsqp_fails(monkeypatch):
+    fit, bounds = _paper1_bbd_fit()
+    clean = stats.optimum_nearest_centre(fit, bounds, 25.25, 0.0098)
+    _failing(monkeypatch, lambda method, call: method == "SLSQP")
+    found = stats.optimum_nearest_centre(fit, bounds, 25.25, 0.0098)
+    assert found.reached and found.method == "trust-constr"
+    assert found.record()["n_converged"] >= 1 and abs(found.predicted - 25.25) <= stats.TARGET_ACCEPT
+    assert np.allclose(found.x, clean.x, rtol=1e-5)
+
+
+def test_nearest_centre_fallback_is_reported_as_approximate(monkeypatch):
+    fit, bounds = _paper1_bbd_fit()
+    _failing(monkeypatch, lambda method, call: True)
+    found = stats.optimum_nearest_centre(fit, bounds, 25.25, 0.0098)
+    assert not found.reached and found.start is None and "no start converged" in found.method
+    assert found.miss == pytest.approx(abs(found.predicted - 25.25)) and found.miss > 0
+    assert found.record()["n_converged"] == 0 and len(found.starts) == 16      # 8 SLSQP + 8 trust-constr
+
+
+def test_rsm_optimum_raises_when_no_start_converges(monkeypatch):
+    from seeddem.errors import OptimiserFailure
+    fit, bounds = _paper1_bbd_fit()
+    _failing(monkeypatch, lambda method, call: True)
+    with pytest.raises(OptimiserFailure, match="no start converged"):
+        stats.rsm_optimum(fit, bounds, "min")
