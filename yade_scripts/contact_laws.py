@@ -16,16 +16,20 @@ Usage in a scene::
 Two laws (docs/CONTACT_LAWS.md has the full story, with measurements):
 
 ``hertz_mindlin`` -- FrictMat + Ip2_FrictMat_FrictMat_MindlinPhys + Law2_ScGeom_MindlinPhys_Mindlin(
-    includeMoment=True), i.e. paper 1's (EDEM's) Hertz-Mindlin with a rolling moment. Per contact a
-    PyRunner sets the pair's exact Hertz/Mindlin coefficients (kno = 4/3 E* sqrt(R*), kso = 8 G* sqrt(R*):
-    YADE averages the two shear moduli, which makes seed-steel kso ~50x too stiff), the rolling cap
-    maxBendPl = mu_r R (|M| <= mu_r R |Fn|, EDEM's constant torque once the spring yields) and kr.
+    includeMoment=True), i.e. paper 1's (EDEM's) Hertz-Mindlin. Per contact a PyRunner sets the pair's exact
+    Hertz/Mindlin coefficients (kno = 4/3 E* sqrt(R*), kso = 8 G* sqrt(R*): YADE averages the two shear moduli,
+    which makes seed-steel kso ~50x too stiff) and the rolling spring of ``rolling_model``.
 ``linear`` -- ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys + Law2_ScGeom_ViscElPhys_Basic: paper 2's
-    linear spring-dashpot (kn, ks, cn, cs per pair), plus an elastic-plastic constant-torque rolling
-    moment (spring kr, cap mu_r R |Fn|) that a PyRunner applies as permanent torques (ViscEl's own mR
-    is viscous, proportional to the angular velocity).
+    linear spring-dashpot (kn, ks, cn, cs per pair); the rolling spring of ``rolling_model`` is applied by a
+    PyRunner as permanent torques (ViscEl's own mR is viscous, proportional to the angular velocity).
 
-Radii: R* (Hertz) and R (rolling cap) are r1 r2/(r1 + r2) for seed-seed member spheres and the member
+Rolling friction (``rolling_model``, ROLLING_MODELS below): ``edem_standard`` is EDEM's standard rolling
+friction exactly (a per-body constant torque, Python every step); ``edem_lever`` its torque magnitude and lever
+as a capped spring (C++ for hertz_mindlin; the default); ``epsd`` the same spring with the member-sphere radius.
+A new contact carries no rolling moment until the PyRunner has set it up (Ip2 krot = 0), and a pair with
+mu_r = 0 keeps none.
+
+Radii: R* (Hertz) and the epsd rolling cap R are r1 r2/(r1 + r2) for seed-seed member spheres and the member
 sphere radius r at a wall (facets and walls are built with ``hertzian=True``, so YADE does not use its
 R_facet = 2 r). Restitution: see ``restitution_basis`` below and ``pair_damping``.
 """
@@ -37,6 +41,17 @@ import numpy as np
 
 LAWS = ('hertz_mindlin', 'linear')
 BASES = ('clump', 'contact', 'edem')
+#: rolling friction models (docs/CONTACT_LAWS.md section 7):
+#:  edem_standard - EDEM's standard rolling friction, exact: on each body i of a contact the constant torque
+#:                  -mu_r |Fn| R_i w_i/|w_i|, R_i = |contact point - centre of mass of body i|, twist included,
+#:                  no spring; Python every step (single-body tests, small scenes: it costs ~20 us per contact)
+#:  edem_lever    - EDEM's torque magnitude and lever as YADE's C++ elastic-plastic spring on the relative bending
+#:                  rotation, capped at mu_r R_c |Fn| with R_c = the mean distance of the contact point from the
+#:                  two bodies' centres of mass (from the body at a wall), fixed when the contact is set up;
+#:                  no twist resistance. The cheap form used for piles and meters.
+#:  epsd          - the elastic-plastic spring capped at mu_r R |Fn| with R = r1 r2/(r1 + r2) of the member
+#:                  spheres (r at a wall): LIGGGHTS-like; the cross-code check keeps it
+ROLLING_MODELS = ('edem_standard', 'edem_lever', 'epsd')
 
 # Wall materials. Moduli and densities are handbook values (steel: paper 1); mus and e are paper 2's
 # Tables 2 and 3 where the paper measured them; mur has no source for any material but steel, so
@@ -284,6 +299,10 @@ class ContactLaw:
         self.scale = float(P['modulus_scale'])
         self.period = int(P.get('pair_fix_period', 1))
         self.kr = float(P.get('krot', 1e-2)) * self.scale
+        self.rolling = P.get('rolling_model', 'epsd')
+        if self.rolling not in ROLLING_MODELS:
+            raise ValueError('rolling_model: must be one of %s, got %r' % (', '.join(ROLLING_MODELS), self.rolling))
+        self.mass_basis = P.get('mass_basis', 'mesh')
         self.warnings = []
         self.template = self._template(P, template)
         self.calib = None
@@ -304,7 +323,8 @@ class ContactLaw:
         self.E_s = _young(self.G_s, self.nu_s)
         self.m_seed = None
         if self.template is not None and self.template != 'sphere':
-            self.m_seed = self.rho * self.template['mesh']['volume_m3']
+            import seedclumps
+            self.m_seed = seedclumps.seed_mass(self.template, density=self.rho, basis=self.mass_basis)
         self.ss = Pair('seed_seed', P['mus_seed_seed'], P['mur_seed_seed'], P['e_seed_seed'], 'P')
         self.walls = {}          # material id -> Pair
         self.wall_names = {}     # material id -> name
@@ -326,6 +346,7 @@ class ContactLaw:
         self._torqued = set()
         self._t_last = None
         self.n_setup = 0
+        self.lever_stats = {'ss': [0, 0.0], 'sw': [0, 0.0]}
         self._engines_made = False
 
     # -- construction ---------------------------------------------------------------------------
@@ -343,6 +364,9 @@ class ContactLaw:
         moments restart from zero."""
         import __main__
         __main__.__dict__[_HOOK] = self._step_hm if self.law == 'hertz_mindlin' else self._step_linear
+        if self.rolling == 'edem_standard':
+            self.edem_limited = getattr(self, 'edem_limited', 0)
+            __main__.__dict__[_HOOK + '_edem'] = self._step_edem_standard
 
     @staticmethod
     def _template(P, template):
@@ -429,7 +453,7 @@ class ContactLaw:
                 pair.betan = hm_beta_for(max(pair.e_contact, e_min))
             pair.betas = pair.betan
             pair.e_single_sphere = hm_restitution(pair.betan)
-            pair.krot = self.kr if pair.mur > 0 else 0.0
+            pair.krot = self.kr if pair.mur > 0 and self.rolling != 'edem_standard' else 0.0
         else:
             ss = wall_mid is None
             pair.kn = float(P['kn_seed_seed' if ss else 'kn_seed_wall']) * self.scale
@@ -442,7 +466,7 @@ class ContactLaw:
                 pair.e_source = 'implied by the given cn'
             else:
                 pair.zeta = beta_edem(pair.e) if self.basis == 'edem' else linear_zeta_for(pair.e_contact)
-            pair.krot = self.kr if pair.mur > 0 else 0.0
+            pair.krot = self.kr if pair.mur > 0 and self.rolling != 'edem_standard' else 0.0
         pair.R_rolling = 'r1 r2/(r1 + r2) of the member spheres' if wall_mid is None else \
             'member sphere radius r'
 
@@ -565,8 +589,8 @@ class ContactLaw:
         if self.law == 'hertz_mindlin':
             ip2 = Ip2_FrictMat_FrictMat_MindlinPhys(
                 frictAngle=fric, betan=self._mm(lambda p: p.betan), betas=self._mm(lambda p: p.betas),
-                krot=self.kr, ktwist=0.0, eta=self.ss.mur / 2.0)   # eta*Rmean = mur*r/2 for equal seed spheres
-            law2 = Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=True, label='law2')
+                krot=0.0, ktwist=0.0, eta=0.0)   # a new contact has no rolling moment until it is set up
+            law2 = Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=self.rolling != 'edem_standard', label='law2')
             step = self._step_hm
         else:
             ip2 = Ip2_ViscElMat_ViscElMat_ViscElPhys(frictAngle=fric)
@@ -577,9 +601,20 @@ class ContactLaw:
                  InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], label='collider'),
                  InteractionLoop(igs, [ip2], [law2], label='iloop'),
                  PyRunner(command=_HOOK + '()', iterPeriod=self.period, label='pairRunner')]
+                + self._edem_standard_engines()
                 + self._cohesion_engines()
                 + list(kinematic) + list(extra)
                 + [NewtonIntegrator(damping=0.0, gravity=gravity, label='newton')])
+
+    def _edem_standard_engines(self):
+        """edem_standard: its torque PyRunner, every step (after the InteractionLoop, before Newton)."""
+        if self.rolling != 'edem_standard':
+            return []
+        import __main__
+        from yade import PyRunner
+        self.edem_limited = 0
+        __main__.__dict__[_HOOK + '_edem'] = self._step_edem_standard
+        return [PyRunner(command=_HOOK + '_edem()', iterPeriod=1, label='rollingRunner')]
 
     # -- moisture cohesion (issue 6): liquid-bridge-like attraction, additive, off by default ---------
     def _cohesion_engines(self):
@@ -684,22 +719,77 @@ class ContactLaw:
     # Python costs ~1 us per real contact and call for the set-up check (hertz_mindlin) and ~8 us for the
     # rolling moment (linear); a PyRunner call itself costs ~20 us. See docs/CONTACT_LAWS.md.
     def _step_hm(self):
-        from yade import O
+        from yade import O, Vector3
         info = self._info
         for i in O.interactions.all(True):
             p = i.phys
             if p.ktw == _FLAG:
                 continue
-            pair, R, ss, m0 = self._pair_of(info(i.id1), info(i.id2))
+            i1, i2 = info(i.id1), info(i.id2)
+            pair, R, ss, m0 = self._pair_of(i1, i2)
             sR = math.sqrt(R)
             p.kno = 4.0 / 3.0 * pair.E_star * sR
             p.kso = 8.0 * pair.G_star * sR
             p.tangensOfFrictionAngle = pair.mus
             p.betan, p.betas = pair.betan, pair.betas
-            p.maxBendPl = pair.mur * R
-            p.kr = pair.krot
+            if pair.krot > 0.0:
+                p.maxBendPl = pair.mur * (self._lever(i, i1, i2) if self.rolling == 'edem_lever' else R)
+                p.kr = pair.krot
+            else:                            # no spring: and no moment left from before the set-up
+                p.kr, p.maxBendPl = 0.0, 0.0
+                p.momentBend = Vector3(0, 0, 0)
             p.ktw = _FLAG
             self.n_setup += 1
+
+    def _lever(self, i, i1, i2):
+        """edem_lever's lever arm: the mean distance of the contact point from the centres of mass of the
+        contact's dynamic bodies (a wall has none)."""
+        from yade import O
+        c = i.geom.contactPoint
+        arms = [(c - O.bodies[d].state.pos).norm() for d in (i1[2], i2[2]) if d >= 0]
+        lever = sum(arms) / len(arms)
+        k = 'ss' if len(arms) == 2 else 'sw'
+        self.lever_stats[k][0] += 1           # (count, sum): describe() reports the mean lever per pair kind
+        self.lever_stats[k][1] += lever
+        return lever
+
+    def _step_edem_standard(self):
+        """EDEM's standard rolling friction, every step: body i of each contact gets the torque
+        -mu_r |Fn| R_i w_i/|w_i| (R_i: contact point to its centre of mass), summed over its contacts as
+        S_i w_i/|w_i|. Limiter: S_i is capped so that one step's torque at most stops the body's spin along
+        w_i (|w_i| / (dt u.I^-1.u), u = w_i/|w_i|, I the body's inertia), never reverses it."""
+        from yade import O
+        info, bodies = self._info, O.bodies
+        S = {}
+        for i in O.interactions.all(True):
+            i1, i2 = info(i.id1), info(i.id2)
+            pair = self._pair_of(i1, i2)[0]
+            if pair.mur <= 0.0:
+                continue
+            fn = i.phys.normalForce.norm()
+            if fn <= 0.0:
+                continue
+            c = i.geom.contactPoint
+            for d in (i1[2], i2[2]):
+                if d >= 0:
+                    S[d] = S.get(d, 0.0) + pair.mur * fn * (c - bodies[d].state.pos).norm()
+        dt = O.dt
+        addT = O.forces.addT
+        limited = 0
+        for d, s in S.items():
+            st = bodies[d].state
+            w = st.angVel
+            wn = w.norm()
+            if wn <= 0.0:
+                continue
+            u = w / wn
+            ul = st.ori.conjugate() * u
+            I = st.inertia
+            s_stop = wn / (dt * (ul[0] ** 2 / I[0] + ul[1] ** 2 / I[1] + ul[2] ** 2 / I[2]))
+            if s > s_stop:
+                s, limited = s_stop, limited + 1
+            addT(d, -u * s)
+        self.edem_limited += limited
 
     def _step_linear(self):
         """Linear law: set up new contacts; then the rolling moment of every contact, an elastic-plastic
@@ -726,7 +816,10 @@ class ContactLaw:
                     p.mRtype = _LIN_FLAG
                     self.n_setup += 1
                 # [moment, mu_r R, kr, torque body 1, torque body 2, spin body 1, spin body 2]
-                st = [Vector3(0, 0, 0), pair.mur * R, pair.krot, i1[2], i2[2],
+                coef = pair.mur * (self._lever(i, i1, i2) if self.rolling == 'edem_lever' else R)
+                if self.rolling == 'edem_standard':
+                    coef = 0.0               # its torque comes from _step_edem_standard
+                st = [Vector3(0, 0, 0), coef, pair.krot, i1[2], i2[2],
                       i1[2] if i1[2] >= 0 else i.id1, i2[2] if i2[2] >= 0 else i.id2]
             newS[key] = st
             coef = st[1]
@@ -808,7 +901,7 @@ class ContactLaw:
                 else:
                     ts = [math.pi * math.sqrt(meff / kn_w),
                           math.pi * math.sqrt(meff / 2 / max(self.ss.kn, self.ss.ks))]
-                if self.kr > 0:
+                if self.kr > 0 and self.rolling != 'edem_standard':    # edem_standard has no spring
                     ts.append(math.pi * math.sqrt(I / self.kr))
                 t = min(ts)
                 tmin = t if tmin is None else min(tmin, t)
@@ -819,6 +912,25 @@ class ContactLaw:
         return dt_factor * self.t_ref
 
     # -- report -----------------------------------------------------------------------------------
+    def _rolling_description(self):
+        d = {'model': self.rolling}
+        if self.rolling == 'edem_standard':
+            d.update(torque='-mu_r |Fn| R_i w_i/|w_i| on each body i of a contact (EDEM standard rolling friction)',
+                     lever='R_i = |contact point - centre of mass of body i|, every step', twist=True,
+                     spring=None, limiter='per body and step, at most the torque that stops its spin along w_i',
+                     bodies_limited=getattr(self, 'edem_limited', 0))
+        else:
+            d.update(torque='elastic-plastic spring M -= kr dtheta_bend (relative bending rotation), '
+                            '|M| <= mu_r R |Fn|', twist=False, spring_N_m_rad=self.kr,
+                     lever=('R = mean distance of the contact point from the bodies\' centres of mass (from the '
+                            'body at a wall), fixed at the contact\'s set-up' if self.rolling == 'edem_lever' else
+                            'R = r1 r2/(r1 + r2) seed-seed, r seed-wall (member spheres)'),
+                     new_contact='no rolling moment until the per-contact set-up (Ip2 krot = 0)')
+            if self.rolling == 'edem_lever':
+                d['mean_lever_m'] = {k: (v[1] / v[0] if v[0] else None) for k, v in self.lever_stats.items()}
+                d['levers_set'] = {k: v[0] for k, v in self.lever_stats.items()}
+        return d
+
     def describe(self):
         pairs = {}
         for p in [self.ss] + list(self.walls.values()):
@@ -835,14 +947,15 @@ class ContactLaw:
             'yade': ('FrictMat + Ip2_FrictMat_FrictMat_MindlinPhys(betan, betas, frictAngle MatchMakers, krot) '
                      '+ Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=True)' if self.law == 'hertz_mindlin' else
                      'ViscElMat + Ip2_ViscElMat_ViscElMat_ViscElPhys + Law2_ScGeom_ViscElPhys_Basic (mR = 0) '
-                     '+ constant-torque rolling moment (PyRunner, permanent torques)'),
+                     '+ rolling spring of rolling_model (PyRunner, permanent torques)'),
             'restitution_basis': self.basis,
             'modulus_scale': self.scale,
             'seed': {'density_kg_m3': self.rho, 'poisson': self.nu_s, 'shear_modulus_Pa': self.G_s,
                      'young_Pa': self.E_s, 'mass_kg': self.m_seed},
             'pairs': pairs,
             'krot_N_m_rad': self.kr,
-            'rolling_radius': 'seed-seed r1 r2/(r1 + r2), seed-wall r (member spheres)',
+            'rolling_model': self._rolling_description(),
+            'mass_basis': self.mass_basis,
             'hertz_radius': 'seed-seed r1 r2/(r1 + r2), seed-wall r (hertzian=True Ig2)',
             'newton_damping': 0.0,
             'damping_mass': 'clump mass (members state.mass = clump mass)',

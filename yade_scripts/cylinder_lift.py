@@ -92,7 +92,8 @@ pose0 = {}       # clump id -> (template origin, template orientation, clump cen
 
 
 def add_seed(pos, ori, s):
-    cid = seedclumps.add_seed(T, Vector3(*pos), ori, C.seed_mat, scale=s, density=P['density_seed'])
+    cid = seedclumps.add_seed(T, Vector3(*pos), ori, C.seed_mat, scale=s, density=P['density_seed'],
+                              mass_basis=P['mass_basis'])
     C.prepare_clump(cid)
     st = O.bodies[cid].state
     pose0[cid] = (Vector3(*pos), ori, Vector3(st.pos), Quaternion(st.ori), s)
@@ -336,11 +337,12 @@ except ValueError as e:
 
 mass_pile = float(sum(O.bodies[c].state.mass for c in live))
 t_run_end = time.time()
-engine_s = {}
+engine_s, python_engine_s = {}, 0.0
 for eng in O.engines:
     name = eng.label or type(eng).__name__
     engine_s[name] = engine_s.get(name, 0.0) + eng.execTime * 1e-9
-python_engine_s = sum(v for k, v in engine_s.items() if k in ('pairRunner',) or 'PyRunner' in k)
+    if type(eng).__name__ == 'PyRunner':      # every PyRunner is Python: per-contact, rolling, cohesion
+        python_engine_s += eng.execTime * 1e-9
 cxx_s = sum(engine_s.values()) - python_engine_s
 total_s = t_run_end - t_start
 timing = {'setup_s': t_setup, 'engines_s': engine_s, 'python_in_engines_s': python_engine_s,

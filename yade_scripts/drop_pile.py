@@ -37,7 +37,8 @@ for k in range(P['n_seeds']):
     pos = Vector3((ix - (side - 1) / 2) * pitch, (iy - (side - 1) / 2) * pitch, (layer + 1) * pitch)
     scale = max(0.5, 1 + P['size_sd'] * rng.standard_normal()) if P['size_sd'] > 0 else 1.0
     cid = seedclumps.add_seed(T, pos, seedclumps.random_orientation(rng), C.seed_mat, scale=scale,
-                              density=P['density_seed'])
+                              density=P['density_seed'],
+                              mass_basis=P['mass_basis'])
     C.prepare_clump(cid)
     cids.append(cid)
 

@@ -175,7 +175,8 @@ def factory(force=False):
     for i in free:
         p = sites[i] + rng.uniform(-0.02, 0.02, 3) * pitch
         cid = seedclumps.add_seed(T, Vector3(*p), seedclumps.random_orientation(rng), C.seed_mat,
-                                  density=P['density_seed'])
+                                  density=P['density_seed'],
+                              mass_basis=P['mass_basis'])
         C.prepare_clump(cid)
         bristles.mark_seed(cid)
         O.bodies[cid].state.vel = Vector3(0, 0, -0.3)

@@ -110,6 +110,15 @@ CONTACT = {
                                doc='what e means: edem = the EDEM/paper-2 damping formula (as the papers ran); '
                                    'contact = exact for one sphere contact; clump = orientation-mean rebound '
                                    'sqrt(H/h0) of the seed clump (calibrated; clamped where unreachable)'),
+    'rolling_model': Param('edem_lever', choices=('edem_standard', 'edem_lever', 'epsd'),
+                           doc="rolling friction: edem_lever = EDEM's torque mu_r |Fn| R_c with R_c the lever to the "
+                               "centres of mass, as a capped spring (C++; the papers' model at pile scale); "
+                               "edem_standard = EDEM's per-body constant torque exactly, twist included (Python "
+                               "every step: single bodies, small scenes); epsd = spring capped at mu_r R_eff of the "
+                               "member spheres (LIGGGHTS-like; the cross-code check). docs/CONTACT_LAWS.md 7"),
+    'mass_basis': Param('union', choices=('mesh', 'union'),
+                        doc="clump mass and inertia: union = of the sphere union (EDEM's multi-sphere rule, the "
+                            "papers' model), mesh = of the seed mesh"),
     'krot': Param(1e-2, 0, 1e3, unit='N m/rad', doc='rolling spring stiffness before modulus_scale (both laws)'),
     'pair_fix_period': Param(1, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'),
     # moisture cohesion (issue 6, contact_laws.py "cohesion"): off at 0, no cost then
@@ -220,7 +229,10 @@ _FW_CONTACT = dict(CONTACT, law=Param('linear', choices=LAWS, doc='contact law (
                    wall_material=Param('plexiglass', choices=WALL_MATERIALS, doc='box, outlet and side walls'),
                    e_seed_seed=Param(0.22, 0, 1, lo_open=True, doc='restitution seed-seed (paper 2 Table 3, pile)'),
                    mus_seed_seed=Param(0.51, 0, 2, doc='static friction seed-seed (paper 1 calibrated D)'),
-                   pair_fix_period=Param(10, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'))
+                   pair_fix_period=Param(10, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'),
+                   mass_basis=Param('mesh', choices=('mesh', 'union'),
+                                    doc='clump mass and inertia: mesh (the metering default until the basis is '
+                                        'settled by paper 2\'s own numbers) or union (EDEM\'s)'))
 
 
 def _template_volume_reach(path):
@@ -296,6 +308,20 @@ SCENES = {
         'tilt_rate_deg_s': Param(10.0, 0, 1e3, lo_open=True, unit='deg/s', doc='rate of the slow tilt'),
         'slide_speed': Param(5e-4, 0, 1, lo_open=True, unit='m/s', doc='moving when the seed is faster'),
         'max_angle_deg': Param(80.0, 1, 89, doc='give up above this tilt'),
+        'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
+    }),
+    # closed-form rolling-friction checks on single bodies (docs/CONTACT_LAWS.md 7)
+    'rolling_checks': dict(COMMON, **CONTACT, **{
+        'case': Param('sphere_roll', choices=('sphere_roll', 'axle_roll', 'dumbbell_spin', 'new_contact'),
+                      doc='which check (rolling_checks.py)'),
+        'radius': Param(1.5e-3, 1e-5, 0.1, unit='m', doc='sphere radius'),
+        'half_spacing': Param(2e-3, 0, 0.1, unit='m', doc='axle / dumbbell: member centres at +-this from the '
+                                                          'centre of mass (>= radius: disjoint spheres)'),
+        'v0': Param(0.05, 0, 10, lo_open=True, unit='m/s', doc='rolling cases: launch speed (spin v0/h)'),
+        'w0': Param(20.0, 0, 1e4, lo_open=True, unit='rad/s', doc='dumbbell_spin, new_contact: initial spin'),
+        'duration': Param(0.05, 0, 100, lo_open=True, unit='s', doc='simulated time after the launch'),
+        'settle_time': Param(0.01, 0, 10, lo_open=True, unit='s', doc='settling on the plate before the launch'),
+        'drop_gap': Param(1e-4, 0, 0.1, unit='m', doc='new_contact: gap under the sphere at the start'),
         'dt_factor': Param(1.0, 0, 10, lo_open=True, doc='time step as a multiple of the law time step'),
     }),
     'single_roll': dict(COMMON, **CONTACT, **{

@@ -83,13 +83,32 @@ def seed_mass_props(template, scale=1.0, density=None):
     return mass, moments
 
 
-def add_seed(template, pos, ori, material, scale=1.0, density=None, discretization=10, color=None):
+#: what a clump's mass and inertia are: the seed mesh's (ours), or the sphere union's (EDEM's multi-sphere rule)
+MASS_BASES = ('mesh', 'union')
+
+
+def seed_mass(template, scale=1.0, density=None, basis='mesh'):
+    """Nominal mass [kg] of one seed: density x mesh volume, or x the union volume of the template's spheres
+    (Monte-Carlo volume of the template's fidelity report; YADE integrates the same union on a grid)."""
+    if basis not in MASS_BASES:
+        raise ValueError('mass_basis: must be one of %s, got %r' % (', '.join(MASS_BASES), basis))
+    rho = template['density_kg_m3'] if density is None else density
+    vol = template['mesh']['volume_m3'] if basis == 'mesh' else template['fidelity']['union_volume_m3']
+    return rho * vol * scale ** 3
+
+
+def add_seed(template, pos, ori, material, scale=1.0, density=None, discretization=10, color=None,
+             mass_basis='mesh'):
     """Append one seed clump at ``pos`` with orientation ``ori``; return the clump id.
 
-    Mass and inertia are set to the mesh's. YADE puts the clump frame on the principal axes of the
-    sphere union; the mesh's inertia tensor is rotated into that frame and its diagonal used
+    mass_basis 'mesh': mass and inertia are set to the mesh's. YADE puts the clump frame on the principal
+    axes of the sphere union; the mesh's inertia tensor is rotated into that frame and its diagonal used
     (the off-diagonal rest is tiny when the template follows the mesh; see fidelity report).
+    mass_basis 'union' (EDEM's): YADE's own mass and inertia of the sphere union (the members' density,
+    integrated on a grid of ``discretization`` cells per shortest side) are kept.
     """
+    if mass_basis not in MASS_BASES:
+        raise ValueError('mass_basis: must be one of %s, got %r' % (', '.join(MASS_BASES), mass_basis))
     from yade import O, Vector3, utils
     sph = template['_spheres']
     R = rotation_matrix(ori)
@@ -103,6 +122,8 @@ def add_seed(template, pos, ori, material, scale=1.0, density=None, discretizati
         bodies.append(utils.sphere(Vector3(*c), scale * r, **kw))
     cid, _ = O.bodies.appendClumped(bodies, discretization=discretization if len(sph) > 1 else 0)
     clump = O.bodies[cid]
+    if mass_basis == 'union':
+        return cid
     mass, moments = seed_mass_props(template, scale, density)
     I_world = R.dot(np.diag(moments)).dot(R.T)
     Rc = rotation_matrix(clump.state.ori)

@@ -116,7 +116,8 @@ def drop(ori, body):
     if body == 'clump':
         c = seedclumps.rotation_matrix(ori).dot(SPH[:, :3].T).T
         low = float(np.min(c[:, 2] - SPH[:, 3]))
-        bid = seedclumps.add_seed(T, Vector3(0, 0, GAP - low), ori, C.seed_mat, density=P['density_seed'])
+        bid = seedclumps.add_seed(T, Vector3(0, 0, GAP - low), ori, C.seed_mat, density=P['density_seed'],
+                              mass_basis=P['mass_basis'])
         mem = [O.bodies[m] for m in O.bodies[bid].shape.members.keys()]
         com = O.bodies[bid].state.pos
         reach = max((m.state.pos - com).norm() + m.shape.radius for m in mem)

@@ -127,7 +127,8 @@ def tilt(ori, body):
     if body == 'clump':
         c = seedclumps.rotation_matrix(ori).dot(SPH[:, :3].T).T
         low = float(np.min(c[:, 2] - SPH[:, 3]))
-        bid = seedclumps.add_seed(T, Vector3(0, 0, 1e-5 - low), ori, C.seed_mat, density=P['density_seed'])
+        bid = seedclumps.add_seed(T, Vector3(0, 0, 1e-5 - low), ori, C.seed_mat, density=P['density_seed'],
+                              mass_basis=P['mass_basis'])
         reach = float(np.max(np.linalg.norm(c, axis=1) + SPH[:, 3]))
     else:
         bid = O.bodies.append(utils.sphere(Vector3(0, 0, R_EQ + 1e-5), R_EQ, material=C.seed_mat))

@@ -62,7 +62,8 @@ def roll(body):
         ori = start_orientation()
         c = seedclumps.rotation_matrix(ori).dot(SPH[:, :3].T).T
         low = float(np.min(c[:, 2] - SPH[:, 3]))
-        bid = seedclumps.add_seed(T, Vector3(0, 0, 1e-5 - low), ori, C.seed_mat, density=P['density_seed'])
+        bid = seedclumps.add_seed(T, Vector3(0, 0, 1e-5 - low), ori, C.seed_mat, density=P['density_seed'],
+                              mass_basis=P['mass_basis'])
     else:
         bid = O.bodies.append(utils.sphere(Vector3(0, 0, R_EQ), R_EQ, material=C.seed_mat))
     C.prepare_clump(bid)

@@ -254,7 +254,7 @@ ALL = ('single_incline.py', 'single_drop.py', 'cylinder_lift.py')
 EFFECTS = {
     'rolling_resistance': Effect(
         'rolling_resistance', 'mur', 0.0, 0.12, (0.10,), (0.06,), _apply_mur, ALL,
-        'rolling friction mu_r (EDEM constant torque, seed-seed and seed-wall; the baseline has none)'),
+        'rolling friction mu_r (the scene\'s rolling_model, default edem_lever; seed-seed and seed-wall; the baseline has none)'),
     'shape': Effect(
         'shape', 'roundness', 0.0, 2.0, (1.0, 2.0), (1.0,), _apply_shape, ALL,
         'a rounder seed than the model clump: level 1 / 2 = one / two steps coarser sphere fit '
