@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: lift-compare archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -13,6 +13,7 @@ help:
 	@echo "make geometry  - seed meshes, sphere packings, clump templates, fidelity report (geometry/)"
 	@echo "make angle PILE=pile.csv - both repose-angle estimators on any saved pile"
 	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json] - one cylinder lift setting, several fills"
+	@echo "make lift-compare A=dir B=dir [OUT=dir LABELS=a,b] - two lift settings side by side, paired by fill seed"
 	@echo "make pb|steepest|bbd|optimize|validate [FIDELITY=smoke|quick|paper SOURCE=sim|paper|runs.csv JOBS=1]"
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
 	@echo "make bench [SCENES=lift,metering TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2] - wall time, steps/s, memory per tier (results/bench/)"
@@ -99,6 +100,11 @@ fidelity-cost: setup
 	$(PY) -m seeddem.fidelity_cost --jobs $(JOBS) --base $(or $(BASE),quick) $(if $(SWEEPS),--sweeps $(SWEEPS)) \
 	  $(if $(FILLS_FC),--fills $(FILLS_FC)) $(if $(OUT),--out $(OUT)) $(if $(NO_RUN),--no-run) \
 	  $(if $(LEVELS),--levels $(LEVELS)) $(if $(COST_ONLY),--cost-only)
+
+# Two `make lift` settings side by side, paired by fill seed (seeddem/lift_compare.py): OUT/comparison.{md,csv,json,png}
+lift-compare: setup
+	@test -n "$(A)" -a -n "$(B)" || { echo "usage: make lift-compare A=results/lift/one B=results/lift/other [OUT=dir LABELS=a,b]"; exit 2; }
+	$(PY) -m seeddem.lift_compare $(A) $(B) $(if $(OUT),--out $(OUT)) $(if $(LABELS),--labels $(LABELS))
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)

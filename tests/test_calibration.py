@@ -125,11 +125,11 @@ def test_failed_run_is_named_and_the_fit_refused_unless_allow_missing(tmp_path):
 
 # ---------------------------------------------------------------------------------------------- (3) paper paths
 
-def test_paper_source_chain_runs_in_seconds(tmp_path):
+def test_paper_source_chain_simulates_nothing_and_reproduces_paper1(tmp_path):
+    # no timing assertion: the machine is shared (its speed is a benchmark figure, not a test)
     rec = cal.calibration(tmp_path, source="paper", log=None)
     assert rec["n_simulated"] == 0 and rec["error"] is None
     for step, s in rec["steps"].items():
-        assert s["wall_time_s"] < 30, step
         assert (tmp_path / step / "summary.md").exists() and (tmp_path / step / "step.json").exists()
     pb = json.loads((tmp_path / "pb" / "step.json").read_text())
     assert pb["significant"] == ["D", "H", "F"] and pb["chosen"] == ["D", "H", "F"]
@@ -138,6 +138,7 @@ def test_paper_source_chain_runs_in_seconds(tmp_path):
     assert sa["bbd_levels"] == {"D": [0.36, 0.48, 0.6], "H": [0.032, 0.048, 0.064], "F": [0.45, 0.5, 0.55]}
     op = json.loads((tmp_path / "optimize" / "step.json").read_text())
     assert op["predicted_deg"] == pytest.approx(25.25, abs=1e-4) and op["target_reached"]
+    assert op["optimum_search"]["n_converged"] >= 1 and op["target_miss_deg"] <= 1e-6
     for s, (lo, hi) in {"D": (0.36, 0.6), "H": (0.032, 0.064), "F": (0.45, 0.55)}.items():
         assert lo <= op["optimum"][s] <= hi
     assert op["region"]["n_points"] > 0 and (tmp_path / "optimize" / "optimum_contour_DH.png").exists()
