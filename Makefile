@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: lift-compare archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -29,6 +29,7 @@ help:
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
 	@echo "make archive STUDY=\"results/a results/b\" TO=archive/name - pack studies' finished runs for git (a chain's OUT packs each step)"
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
+	@echo "make archive-export FROM=archive/name STUDY=dir TO=runs.csv [DESIGN=f.toml] - an archived study as a run table"
 	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
 
 setup:
@@ -162,6 +163,11 @@ clean:
 archive: setup
 	@test -n "$(STUDY)" -a -n "$(TO)" || { echo "usage: make archive STUDY=\"results/study ...\" TO=archive/name"; exit 2; }
 	$(PY) -m seeddem.archive pack $(STUDY) --to $(TO)
+
+# one archived study's runs as a run table, nothing restored (re-analyse an older code version's runs: make pb SOURCE=...)
+archive-export: setup
+	@test -n "$(FROM)" -a -n "$(STUDY)" -a -n "$(TO)" || { echo "usage: make archive-export FROM=archive/name STUDY=results/study TO=runs.csv [DESIGN=designs/x.toml]"; exit 2; }
+	$(PY) -m seeddem.archive export $(FROM) --study $(STUDY) --to $(TO) $(if $(DESIGN),--design $(DESIGN))
 
 restore: setup
 	@test -n "$(FROM)" || { echo "usage: make restore FROM=archive/name"; exit 2; }

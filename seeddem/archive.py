@@ -2,6 +2,7 @@
 
     python -m seeddem.archive pack STUDY_DIR [STUDY_DIR ...] --to archive/NAME    (make archive STUDY=... TO=...)
     python -m seeddem.archive restore archive/NAME [...]                          (make restore FROM=archive/NAME)
+    python -m seeddem.archive export archive/NAME --study STUDY_DIR --to runs.csv (make archive-export ...)
 
 Why: ``results/`` is not in git, and a long study (paper 1's chain at ``quick``, ~5 CPU-h) outlives a
 session, whose machine need not be the next one's. Packing a study's finished runs into ``archive/`` and
@@ -18,6 +19,11 @@ templates and YADE. Only a run whose key is unchanged is restored: its files go 
 that asks for that key reuses it (``seeddem.study``) instead of simulating. A run whose key changed (the
 scene code, a template or YADE differs) is not restored, and the report says which component differs.
 Failed runs are never archived: a study re-runs them.
+
+``export`` writes one archived study's runs as a run table (one row per run: its name, every parameter, the
+result's scalar values, ``status``, the ``code_version`` that made it), without restoring anything. That is how
+the results of an older code version are re-analysed under today's code (for example ``make pb SOURCE=runs.csv``)
+without being mixed into a fit with new runs.
 """
 import argparse
 import json
@@ -155,6 +161,49 @@ def restore(archives, catalogue=None, dest=None, log=sys.stderr):
     return out
 
 
+def export(archive_dir, study, to, design=None):
+    """The runs of ``archive_dir`` used by study directory ``study`` as a CSV run table at ``to``; returns
+    the number of rows. Rows are ordered by run name. ``design``: a factor file whose design-only columns
+    (dummy factors, which no scene parameter holds) are added by run label, as the study's design.csv had them."""
+    from . import tables
+    from .io import atomic_write_text
+    arch = Path(archive_dir)
+    if not arch.is_dir():
+        raise InputError("archive", f"{archive_dir} is not a directory")
+    want = str(study).rstrip("/")
+    rows = []
+    for rj in sorted(arch.glob("*/run.json")):
+        rec = json.loads(rj.read_text())
+        names = [n for st, n in rec.get("used_by", []) if str(st).rstrip("/") == want]
+        if not names:
+            continue
+        res_path = rj.parent / "result.json"
+        res = json.loads(res_path.read_text()) if res_path.exists() else {}
+        scalars = {k: v for k, v in res.items() if isinstance(v, (int, float, str)) and k not in rec["params"]
+                   and k not in ("params", "status", "reason")}
+        for n in names:
+            rows.append(dict(description=n, **rec["params"], **scalars, status="done", reason="",
+                             code_version=rec.get("code_version", "")))
+    if not rows:
+        studies = sorted({st for rj in arch.glob("*/run.json") for st, _ in json.loads(rj.read_text()).get("used_by", [])})
+        raise InputError("study", f"no run of {archive_dir} is used by {study!r}; its studies: {', '.join(studies)}")
+    if design is not None:
+        from . import doe
+        from .factors import load_factor_file
+        spec = load_factor_file(design)
+        d = doe.build_design(spec)
+        cols = [(j, f.column) for j, f in enumerate(spec.factors) if f in spec.dummies]
+        by_label = {lab: {c: float(d.actual[i, j]) for j, c in cols} for i, lab in enumerate(d.labels)}
+        for r in rows:
+            if r["description"] not in by_label:
+                raise InputError("design", f"run {r['description']!r} is not a run of {design}")
+            r.update(by_label[r["description"]])
+    rows.sort(key=lambda r: r["description"])
+    head = list(dict.fromkeys(k for r in rows for k in r))
+    atomic_write_text(Path(to), tables.csv_text(head, [[r.get(k, "") for k in head] for r in rows]))
+    return len(rows)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m seeddem.archive", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -166,10 +215,19 @@ def main(argv=None):
     r.add_argument("archives", nargs="+")
     for s in (p, r):
         s.add_argument("--db", default=None, help="catalogue file (default results/catalogue.sqlite)")
+    x = sub.add_parser("export", help="one archived study's runs as a CSV run table (nothing restored)")
+    x.add_argument("archive")
+    x.add_argument("--study", required=True, help="the study directory the runs were used by "
+                                                  "(e.g. results/calibration-quick/pb)")
+    x.add_argument("--to", required=True, help="CSV file to write")
+    x.add_argument("--design", default=None, help="factor file whose design-only (dummy) columns are added")
     a = ap.parse_args(argv)
     try:
         if a.cmd == "pack":
             pack(a.studies, a.to, a.db)
+        elif a.cmd == "export":
+            n = export(a.archive, a.study, a.to, a.design)
+            print(f"{a.to}: {n} runs of {a.study} from {a.archive}")
         else:
             restore(a.archives, a.db)
     except InputError as e:

@@ -100,3 +100,27 @@ def test_bad_archive_input_names_the_field(tmp_path, no_yade):
     with pytest.raises(InputError, match="archive: .* is not a directory"):
         archive.restore([tmp_path / "missing"], tmp_path / "cat.sqlite", log=None)
     assert archive.main(["restore", str(tmp_path / "missing"), "--db", str(tmp_path / "c.sqlite")]) == 2
+
+
+def test_export_writes_an_archived_studys_runs_as_a_run_table(tmp_path):
+    """`archive export`: the runs a study used, with their parameters, result scalars and code version, and
+    the design-only (dummy) columns of the factor file; nothing is restored."""
+    import csv
+    from seeddem import archive as arch_mod
+    from seeddem import PROJECT_ROOT
+    arch = tmp_path / "arch"
+    for key, label, angle in (("k1", "pb02", 24.5), ("k2", "pb01", 26.0), ("k3", "val01", 25.0)):
+        d = arch / key
+        d.mkdir(parents=True)
+        study = "results/x/validate" if label.startswith("val") else "results/x/pb"
+        (d / "run.json").write_text(json.dumps({"key": key, "code_version": "abc", "params": {"mus_seed_seed": 0.3},
+                                                "used_by": [[study, label]]}))
+        (d / "result.json").write_text(json.dumps({"repose_angle_deg": angle, "pile": [1, 2]}))
+    to = tmp_path / "runs.csv"
+    n = arch_mod.export(arch, "results/x/pb/", to, design=PROJECT_ROOT / "designs" / "pb_paper1.toml")
+    rows = list(csv.DictReader(open(to)))
+    assert n == 2 and [r["description"] for r in rows] == ["pb01", "pb02"]
+    assert rows[0]["repose_angle_deg"] == "26.0" and rows[0]["code_version"] == "abc" and "pile" not in rows[0]
+    assert {rows[0]["dummy_J"], rows[0]["dummy_K"], rows[0]["dummy_L"]} <= {"-1.0", "1.0"}
+    with pytest.raises(InputError, match="its studies: results/x/pb, results/x/validate"):
+        arch_mod.export(arch, "results/y", to)
