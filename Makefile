@@ -139,7 +139,7 @@ metering-geometry: setup
 
 # Sim-to-real gap diagnosis (issue 6, seeddem/gap/): runs shared through results/gap/_runs (run cache).
 #   make gap DATA=data.json [MODEL=tied|per_material] [HOLDOUT=lift]  -> results/gap/<name>/report.md
-#   make gap-synth TRUTH=truth.toml OUT=data.json                      (truth format: README, designs/gap/truth)
+#   make gap-synth TRUTH=truth.toml OUT=data.json                      (truth format: docs/guides/gap.md, designs/gap/truth)
 #   make gap-validate                                                  -> results/gap-validate/summary.md
 gap: setup
 	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }

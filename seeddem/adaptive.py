@@ -54,7 +54,7 @@ BUDGET = 8
 N_VALIDATION = 3
 #: fill-to-fill sd of one run's image angle (deg) by tier - the surrogate's known noise. Measured (pooled
 #: within-setting sd): smoke 1.2 (results/lift-trend/smoke: 5 settings x 3 fills, sd 0.78-1.74); quick 0.86
-#: (pooled over every replicate-fill group at quick, 16 dof, 2026-12-13: README "How often either method can
+#: (pooled over every replicate-fill group at quick, 16 dof, 2026-12-13: docs/VALIDATION.md "How often either method can
 #: validate at quick"); paper: not measured, the quick value until it is. One quick fill scatters by more
 #: than the band's half-width.
 NOISE_SD = {"smoke": 1.2, "quick": 0.86, "paper": 0.86}

@@ -1,7 +1,7 @@
-"""The catalogue of bad inputs and the message each gives (tests/test_validation.py, README troubleshooting).
+"""The catalogue of bad inputs and the message each gives (tests/test_validation.py, the troubleshooting table of docs/guides/runs.md).
 
     python -m seeddem.bad_inputs            # print the markdown table (from the real messages)
-    python -m seeddem.bad_inputs --readme README.md   # rewrite the table between its markers
+    python -m seeddem.bad_inputs --readme docs/guides/runs.md   # rewrite the table between its markers
 
 Every case builds its input (in a temporary directory where a file is needed), runs the real check of
 ``seeddem.validation`` on it and must raise :class:`seeddem.errors.InputError`; ``expect`` is a part of
@@ -18,7 +18,7 @@ from . import PROJECT_ROOT
 from . import validation as V
 from .errors import InputError
 
-BEGIN, END = "<!-- bad-inputs:begin (python -m seeddem.bad_inputs --readme README.md) -->", "<!-- bad-inputs:end -->"
+BEGIN, END = "<!-- bad-inputs:begin (python -m seeddem.bad_inputs --readme docs/guides/runs.md) -->", "<!-- bad-inputs:end -->"
 
 _FACTOR_HEAD = """schema = "seeddem.factors/1"
 [experiment]
@@ -61,7 +61,7 @@ def _table(d, text):
 DROP = "drop_pile"
 LIFT = "cylinder_lift"
 
-# (id, what the user did, the input as shown in the README, check(tmpdir), expected part of the message)
+# (id, what the user did, the input as shown in the guide, check(tmpdir), expected part of the message)
 CASES = [
     ("unknown_param", "misspelt parameter name", '`{"mus_seed_sed": 0.5}` (drop_pile)',
      lambda d: V.check_params(DROP, {"mus_seed_sed": 0.5}), "did you mean 'mus_seed_seed'"),

@@ -13,7 +13,7 @@ worker has other ``yade_scripts`` fails with reason "worker: code version ...");
 relative to the project root, so the checkout may live elsewhere on the worker.
 
 Clusters: ``dask scheduler`` + ``dask worker tcp://host:8786 --nworkers N --nthreads 1`` by hand, or
-dask-jobqueue for SLURM / PBS (README, "Studies on a cluster").
+dask-jobqueue for SLURM / PBS (docs/guides/runs.md, "Distributed runner").
 """
 import json
 import os

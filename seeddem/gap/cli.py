@@ -188,7 +188,7 @@ def write_validation(out, cases, sim, wall):
          'Fixed thresholds (seeddem/gap/diagnose.py); nothing tuned per case.', '',
          '## Acceptance figures', '',
          '- withheld effect ranked first: **%d / %d** in-library cases detectable on their design (%.0f %%; '
-         'target >= 80 %%; detectability rule: README, seeddem/gap/detect.py)' % (
+         'target >= 80 %%; detectability rule: docs/guides/gap.md, seeddem/gap/detect.py)' % (
              len(first), len(inlib), 100.0 * len(first) / max(1, len(inlib))) +
          ('; %d / %d first in the order alone, counting cases where no candidate improves the fit '
           '(every delta chi2 < %g)' % (len(first_order), len(inlib), D.IMPROVES) if len(first_order) != len(first)

@@ -16,7 +16,7 @@ Notation (n observables, p baseline parameters):
 Surrogate: f(theta, s) = f0 + J (theta - theta0) + g(s), g piecewise linear in the effect level s through
 g(0) = 0 and the simulated probe levels (linear extrapolation beyond the last one, up to the range).
 
-Fixed thresholds (never tuned per case; see README "Sim-to-real gap diagnosis"):
+Fixed thresholds (never tuned per case; see docs/guides/gap.md):
 """
 import math
 
