@@ -65,12 +65,13 @@ lift: setup
 #   SOURCE=sim (default: simulate) | paper (the paper's own table, seconds) | path/to/runs.csv
 #   SA_PATH=auto (steepest path from the simulated screening) | paper (Table 4's path)
 #   ALLOW_MISSING=1 fits without failed runs; SET="n_seeds=150 ..." adds scene parameters to every run;
-#   OUT=dir puts a step (calibration: the whole chain) elsewhere; TIMEOUT=s per run.
+#   OUT=dir puts a step (calibration: the whole chain) elsewhere; TIMEOUT=s per run; FACTORS=f.toml the factor
+#   file of a SOURCE=runs.csv (default: factors.toml beside the CSV, else the paper's)
 SOURCE  ?= sim
 SA_PATH ?= auto
 CAL_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) --path $(SA_PATH) \
 	$(if $(ALLOW_MISSING),--allow-missing) $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) \
-	$(foreach s,$(SET),--set $(s))
+	$(if $(FACTORS),--factors $(FACTORS)) $(foreach s,$(SET),--set $(s))
 pb steepest bbd optimize validate calibration: setup
 	$(PY) -m seeddem.calibration $@ $(CAL_ARGS)
 

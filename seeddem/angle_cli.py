@@ -36,8 +36,19 @@ RESULT_JSON = "angle.json"
 
 
 # ------------------------------------------------------------------------------------------------ input
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
+
+
 def read_pile_csv(path):
-    """The (N, 4) sphere array of a pile CSV (columns x, y, z, r by header name); InputError on bad input."""
+    """The (N, 4) sphere array of a pile file; InputError on bad input.
+
+    Comma-separated with a header line naming x, y, z, r (any order, other columns ignored), or - as other DEM
+    tools write them - a headerless file whose first four columns are x y z r, separated by commas or blanks."""
     path = Path(path)
     if not path.is_file():
         raise InputError("PILE", f"file not found: {str(path)!r}")
@@ -45,15 +56,23 @@ def read_pile_csv(path):
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as e:
         raise InputError("PILE", f"cannot read {str(path)!r} as UTF-8 text: {e.__class__.__name__}") from None
-    rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1)
-            if row and any(c.strip() for c in row)]
-    if not rows:
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
         raise InputError("PILE", f"empty file {str(path)!r}: expected a header line x,y,z,r and data rows")
+    if "," in lines[0]:
+        rows = [(n, row) for n, row in enumerate(csv.reader(io.StringIO(text)), start=1)
+                if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    else:
+        rows = [(n, ln.split()) for n, ln in enumerate(text.splitlines(), start=1)
+                if ln.strip() and not ln.lstrip().startswith("#")]
+    first = [c.strip() for c in rows[0][1]]
+    if len(first) >= 4 and all(_is_number(c) for c in first):      # headerless: x y z r first
+        rows = [(0, ["x", "y", "z", "r"] + [f"col{j}" for j in range(5, len(first) + 1)])] + rows
     header = [c.strip().lower() for c in rows[0][1]]
     missing = [c for c in REQUIRED if c not in header]
     if missing:
-        raise InputError("columns", f"must include x, y, z, r (header line), missing {', '.join(missing)}; "
-                                    f"got {','.join(header)!r}")
+        raise InputError("columns", f"must include x, y, z, r (header line, or a headerless file whose first four "
+                                    f"columns are x y z r), missing {', '.join(missing)}; got {','.join(header)!r}")
     col = [header.index(c) for c in REQUIRED]
     data = rows[1:]
     if not data:
@@ -61,8 +80,7 @@ def read_pile_csv(path):
     out = np.empty((len(data), 4))
     for k, (n, row) in enumerate(data):
         if len(row) != len(header):
-            raise InputError(f"line {n}", f"expected {len(header)} comma-separated fields as in the header, "
-                                          f"got {len(row)}")
+            raise InputError(f"line {n}", f"expected {len(header)} fields as in the first line, got {len(row)}")
         for j, (name, c) in enumerate(zip(REQUIRED, col)):
             s = row[c].strip()
             try:

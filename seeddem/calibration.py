@@ -304,6 +304,8 @@ def step_pb(out, fidelity="smoke", source="sim", jobs=1, allow_missing=False, ov
     t0 = time.time()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if source not in ("sim", "paper"):          # a run table of one's own: its factors.toml, as --factors says
+        factors = _factors_for_csv(source, "pb_paper1.toml", factors)
     spec = load_factor_file(factors or DESIGNS / "pb_paper1.toml")
     rec = {"step": "pb", "fidelity": fidelity if source == "sim" else None, "source": source,
            "factor_file": str(spec.path), "overrides": dict(overrides or {})}

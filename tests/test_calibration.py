@@ -275,3 +275,22 @@ def test_optimize_step_with_no_converged_start_is_not_an_optimum(tmp_path, monke
     text = (tmp_path / "optimize" / "summary.md").read_text()
     assert "**Optimum**" not in text and "not an optimum" in text
     assert "Approximate point" in (tmp_path / "optimize" / "optimum.md").read_text()
+
+
+def test_pb_from_a_run_table_reads_the_factor_file_beside_it(tmp_path):
+    """(issue 25) `make pb SOURCE=my.csv` takes the factors.toml next to the CSV, as --factors' help says."""
+    import shutil
+    spec = load_factor_file(ROOT / "designs" / "pb_paper1.toml")
+    own = tmp_path / "factors.toml"
+    shutil.copy(ROOT / "designs" / "pb_paper1.toml", own)
+    own.write_text(own.read_text().replace('name = "', 'name = "mine_', 1))
+    cols = [f.column for f in spec.factors]
+    lines = ["description," + ",".join(cols) + ",repose_angle_deg,status,reason"]
+    for i, (row, y) in enumerate(zip(P.TABLE2_PB_DESIGN, P.TABLE2_REPOSE_DEG)):
+        vals = [(f.high if c > 0 else f.low) if f not in spec.dummies else float(c) for f, c in zip(spec.factors, row)]
+        lines.append(f"pb{i + 1:02d}," + ",".join(str(v) for v in vals) + f",{y},done,")
+    src = tmp_path / "runs.csv"
+    src.write_text("\n".join(lines) + "\n")
+    rec = cal.step_pb(tmp_path / "pb", source=str(src), log=None)
+    assert Path(rec["factor_file"]).resolve() == own.resolve()
+    assert rec["significant"] == ["D", "H", "F"]            # paper 1's Table 3, from its own Table 2

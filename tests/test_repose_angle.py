@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from seeddem import YADE_SCRIPTS, angle_cli
+from seeddem.errors import InputError
 
 sys.path.insert(0, str(YADE_SCRIPTS))
 import repose_angle as ra  # noqa: E402
@@ -302,6 +303,20 @@ def test_plot_pile_writes_the_figures_for_a_measured_pile(tmp_path):
     assert set(paths) == {"angle_image.png", "angle_profile.png"}
     for p in paths.values():
         assert Path(p).stat().st_size > 10000 and Path(p).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_headerless_pile_file_reads_as_x_y_z_r(tmp_path):
+    """(issue 25) Other DEM tools write x y z r without a header, comma- or blank-separated."""
+    S = synthetic_pile(30.0, seed=0)
+    ref = angle_cli.read_pile_csv(_write_csv(tmp_path / "with_header.csv", S))
+    np.savetxt(tmp_path / "plain.csv", S, delimiter=",", fmt="%.7e")
+    np.savetxt(tmp_path / "plain.txt", np.column_stack([S, np.ones(len(S))]), fmt="%.7e",
+               header="exported by another tool", comments="# ")
+    assert np.array_equal(angle_cli.read_pile_csv(tmp_path / "plain.csv"), ref)
+    assert np.array_equal(angle_cli.read_pile_csv(tmp_path / "plain.txt"), ref)
+    (tmp_path / "three.txt").write_text("0 0 0.001\n")
+    with pytest.raises(InputError, match="^columns: .*headerless"):
+        angle_cli.read_pile_csv(tmp_path / "three.txt")
 
 
 GOOD_HEADER = "x,y,z,r,clump\n"
