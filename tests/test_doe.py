@@ -99,7 +99,7 @@ def test_design_files_build():
 def test_repose_design_runs_are_valid_scene_parameters():
     """Every run of the paper-1 designs passes the cylinder_lift scene's own parameter check."""
     sys.path.insert(0, str(YADE_SCRIPTS))
-    scene_params = pytest.importorskip("scene_params")
+    import scene_params          # in-repo: an import error must fail the test, never skip it
     for name in ("pb_paper1", "steepest_paper1", "bbd_paper1"):
         spec = load_factor_file(DESIGNS / f"{name}.toml")
         assert spec.scene in scene_params.SCENES

@@ -96,6 +96,8 @@ def test_truth_files_validate(tmp_path):
     p.write_text('name = "x"\n[effects]\nrolling_resistance = 5.0\n')
     with pytest.raises(InputError):
         synth.load_truth(p)
-    import glob
-    for f in glob.glob("designs/gap/truth/*.toml") + glob.glob("designs/gap/truth_new/*.toml"):
+    from seeddem import PROJECT_ROOT
+    truths = sorted((PROJECT_ROOT / "designs" / "gap").glob("truth*/*.toml"))   # from the project, any cwd
+    assert len(truths) >= 10 and {p.parent.name for p in truths} >= {"truth", "truth_new", "truth_new2"}
+    for f in truths:
         synth.load_truth(f)

@@ -57,7 +57,7 @@ def test_observation_hook_runs_the_registered_check(tmp_path, monkeypatch):
 
 
 def test_gap_observation_data_is_checked_by_the_gap_diagnosis_schema(tmp_path):
-    gap = pytest.importorskip("seeddem.gap.data")
+    from seeddem.gap import data as gap        # in-repo: an import error fails, never skips
     assert validation.check_observations(gap.PHYSICAL, "gap_observations")
     bad = tmp_path / "obs.json"
     bad.write_text('{"schema": "seeddem.gap_observations/1", "name": "x", "experiments": {"inclin": {}}}')
