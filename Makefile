@@ -5,10 +5,11 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: test-yade-quick lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
+	@echo "make test-fast / test-yade-quick - analysis tests only / real-YADE tests without the slow ones"
 	@echo "make test      - the test suite (drives real YADE at smoke fidelity; analysis tests under 2 numeric kernels)"
 	@echo "make geometry  - seed meshes, sphere packings, clump templates, fidelity report (geometry/)"
 	@echo "make angle PILE=pile.csv - both repose-angle estimators on any saved pile"
@@ -48,6 +49,10 @@ test: setup
 # analysis-only tests (no YADE runs), for quick iteration
 test-fast: setup
 	$(PYTEST) -q tests -m "not yade"
+
+# the real-YADE tests without the four slow ones (each minutes): the physics checks in a few minutes
+test-yade-quick: setup
+	$(PYTEST) -q tests -m "yade and not slow"
 
 geometry: setup
 	$(PY) -m seeddem.cli_geometry build --out geometry

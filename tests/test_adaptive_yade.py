@@ -15,6 +15,7 @@ from seeddem import adaptive, calibration, compare_calibrations
 
 
 @requires_yade
+@pytest.mark.slow          # minutes of real YADE: make test-yade-quick leaves it out
 def test_adaptive_calibration_on_real_lift_runs(tmp_path):
     kw = dict(budget=7, jobs=2, log=None)
     rec = adaptive.calibrate(tmp_path, "smoke", **kw)

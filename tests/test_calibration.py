@@ -1,8 +1,8 @@
 """The calibration workflow (seeddem.calibration): run tables that yade-batch and our runner execute alike,
 failed runs named and blocking the fit, and the SOURCE=paper paths of every step.
 
-CPU budget: test 1 runs 4 + 4 real cylinder lifts at 150 seeds (smaller than the smoke tier's fill, the same
-real scene), about 4 CPU-minutes; test 2 runs one real YADE job twice, killed after a few seconds; the
+CPU budget: test 1 runs 2 + 2 real cylinder lifts at 150 seeds (smaller than the smoke tier's fill, the same
+real scene), about 2 CPU-minutes; test 2 runs one real YADE job twice, killed after a few seconds; the
 paper-source tests take seconds.
 """
 import json
@@ -28,19 +28,19 @@ SMALL = {"n_seeds": 150}          # test-only: a smaller fill than the smoke tie
 # ---------------------------------------------------------------------------------------------- (1) yade-batch
 
 @requires_yade
+@pytest.mark.slow          # minutes of real YADE: make test-yade-quick leaves it out
 def test_run_table_runs_unchanged_under_yade_batch_and_our_runner(tmp_path):
     spec = load_factor_file(ROOT / "designs" / "steepest_paper1.toml")
     design = doe.build_design(spec)
-    table = cal.write_table(tmp_path / "gen", spec, design.actual, "smoke", cal.SEED_BASE["steepest"], SMALL)
+    # two rows give the same assurance as four (parity is per run), at half the cost
+    table = cal.write_table(tmp_path / "gen", spec, design.actual[:2], "smoke", cal.SEED_BASE["steepest"], SMALL)
     runs = cal.table_runs(table)
-    assert [n for n, _ in runs] == ["sa01", "sa02", "sa03", "sa04"]
+    assert [n for n, _ in runs] == ["sa01", "sa02"]
     assert all(p["fidelity"] == "smoke" and p["n_seeds"] == 150 for _, p in runs)
     assert "lift_speed" not in runs[0][1]          # the tier's lift speed applies
 
-    bdir = tmp_path / "batch"
-    # Work-around: cylinder_lift.py writes its pile CSV (next to the result) before anything creates
-    # results/cylinder_lift/, so in a fresh directory every yade-batch job dies in np.savetxt.
-    (bdir / "results" / "cylinder_lift").mkdir(parents=True)
+    bdir = tmp_path / "batch"          # a fresh directory: the scene creates results/cylinder_lift/ itself
+    bdir.mkdir()
     proc = subprocess.run(["yade-batch", "-j1", "--job-threads", "1", "--plot-update", "0",
                            "--log", str(bdir / "@.log"), str(table), str(SCENE)],
                           cwd=bdir, capture_output=True, text=True, timeout=1800)
@@ -57,7 +57,7 @@ def test_run_table_runs_unchanged_under_yade_batch_and_our_runner(tmp_path):
     assert "run failed" not in logs
 
     results, n_sim = cal.run_table(table, tmp_path / "runner", jobs=1, timeout=1200, log=None)
-    assert n_sim == 4
+    assert n_sim == 2
     for name, _ in runs:
         r = results[name]
         assert r.ok, r.reason

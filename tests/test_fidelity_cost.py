@@ -105,6 +105,7 @@ def test_cost_only_scaling_with_levels_of_its_own(tmp_path):
 
 
 @requires_yade
+@pytest.mark.slow          # minutes of real YADE: make test-yade-quick leaves it out
 def test_fidelity_cost_on_real_lift_runs(tmp_path):
     """The lift-speed sweep at smoke (250-seed piles: 60-120 seeds too often leave no flank to measure), 2 fills
     per level: real runs, every level complete, the tables and plots written, and a second call (--no-run)

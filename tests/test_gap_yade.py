@@ -24,6 +24,7 @@ def _truth(name, effects, seed):
 
 
 @requires_yade
+@pytest.mark.slow          # minutes of real YADE: make test-yade-quick leaves it out
 def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     t0 = time.time()
     sim = Simulator(tmp_path / 'runs', jobs=1, timeout=600, log=None)
