@@ -41,7 +41,7 @@ from . import PROJECT_ROOT, RESULTS_DIR
 from . import doe, surrogate, tables
 from . import paperdata as P
 from .calibration import _log, parse_set
-from .errors import InputError
+from .errors import InputError, OptimiserFailure
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
 from .study import run_study
@@ -491,6 +491,9 @@ def main(argv=None):
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OptimiserFailure as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
     print(f"adaptive: {rec['n_simulations']} simulations; validation mean {rec['validation_mean_deg']} deg, "
           f"{'validated' if rec['validated'] else 'NOT validated'}; {rec['wall_time_s'] / 60:.1f} min")
     return 0          # a calibration that does not validate is a result (summary.md says so), not an error

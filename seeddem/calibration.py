@@ -46,7 +46,7 @@ import numpy as np
 from . import PROJECT_ROOT, RESULTS_DIR
 from . import doe, stats, study_paper, tables
 from . import paperdata as P
-from .errors import InputError
+from .errors import InputError, OptimiserFailure
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
 from .study import run_study
@@ -966,7 +966,7 @@ def calibration(root=None, fidelity="smoke", source="sim", jobs=1, allow_missing
             recs[step] = STEP_FUNCS[step](root / step, fidelity=fidelity, source=source, jobs=jobs,
                                           allow_missing=allow_missing, overrides=overrides, timeout=timeout,
                                           path=path, prev=root / PREV[step] if step in PREV else None, log=log)
-        except InputError as e:
+        except (InputError, OptimiserFailure) as e:      # the chain stops and says where and why
             error = (step, str(e))
             break
     rec = {"step": "calibration", "fidelity": fidelity, "source": source, "wall_time_s": time.time() - t0,
@@ -1082,6 +1082,9 @@ def main(argv=None):
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OptimiserFailure as e:            # reported, never replaced by a point the optimiser did not accept
+        print(f"error: {e}", file=sys.stderr)
+        return 3
     print(out / "summary.md")
     print(f"{a.step}: done in {time.time() - t0:.0f} s")
     return 0

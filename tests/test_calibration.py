@@ -294,3 +294,14 @@ def test_pb_from_a_run_table_reads_the_factor_file_beside_it(tmp_path):
     rec = cal.step_pb(tmp_path / "pb", source=str(src), log=None)
     assert Path(rec["factor_file"]).resolve() == own.resolve()
     assert rec["significant"] == ["D", "H", "F"]            # paper 1's Table 3, from its own Table 2
+
+
+def test_cli_reports_an_optimiser_failure_with_exit_3(tmp_path, monkeypatch, capsys):
+    from seeddem import stats
+    from seeddem.errors import OptimiserFailure
+
+    def never(*a, **k):
+        raise OptimiserFailure("rsm_optimum (goal 'min')", ["ABNORMAL_TERMINATION_IN_LNSRCH"])
+    monkeypatch.setattr(stats, "rsm_optimum", never)
+    assert cal.main(["optimize", "--source", "paper", "--out", str(tmp_path / "o")]) == 3
+    assert "no start converged" in capsys.readouterr().err
