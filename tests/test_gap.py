@@ -138,8 +138,9 @@ def test_withheld_effect_is_ranked_first_and_the_gap_shrinks(effect, level):
     res = diagnose_truth(truth(effect, {effect: level}))
     assert res['gap']
     assert res['ranking'][0] == effect, (res['verdict'], res['ranking'])
-    assert res['heldout']['shrink'] > 0.3, res['heldout']
-    assert res['effects'][effect]['level'] == pytest.approx(level, rel=0.35, abs=0.02)
+    # measured (2026-12-22): shrink 0.74-1.00, level within 5 % of the truth; tolerances at about twice that
+    assert res['heldout']['shrink'] > 0.6, res['heldout']
+    assert res['effects'][effect]['level'] == pytest.approx(level, rel=0.10)
 
 
 def test_wall_friction_is_largely_absorbed_on_single_seed_tests():

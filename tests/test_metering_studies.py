@@ -62,9 +62,10 @@ def test_l4_runs_follow_table8():
     spec, runs = metering.design_runs("l4", "smoke")
     got = [(p["wheel_speed_rpm"], round(1e3 * p["groove_radius"], 9), p["groove_count"]) for _, p in runs]
     assert got == [(24.25, 2.0, 16), (24.25, 3.0, 20), (55.67, 2.0, 20), (55.67, 3.0, 16)]
-    for (name, p), rate in zip(runs, (0.40, 1.95, 0.74, 3.36)):
-        assert metering.paper_rate(p["wheel_speed_rpm"], p["groove_radius"], p["groove_count"]) in (
-            (rate, "Table 8"), (pytest.approx(rate, abs=0.5), "Table 9"))
+    # the paper's rate for each run, to its printed precision: Table 9 (the speed sweep) where it has the
+    # setting, else Table 8 (its L4 rates 1.95 and 3.36 differ from Table 9's 2.02 and 3.39 for the same runs)
+    want = [(0.40, "Table 8"), (2.02, "Table 9"), (0.74, "Table 8"), (3.39, "Table 9")]
+    assert [metering.paper_rate(p["wheel_speed_rpm"], p["groove_radius"], p["groove_count"]) for _, p in runs] == want
 
 
 def test_paper_reference_rates():

@@ -135,7 +135,8 @@ def test_rsm_optimum_finds_interior_and_boundary_optima():
     xo, yo = stats.rsm_optimum(fit, [[-1, 1]] * 3, "min")
     assert np.allclose(xo, [0.3, -0.2, -1.0], atol=1e-5) and yo == pytest.approx(4.5, abs=1e-8)
     xm, ym = stats.rsm_optimum(fit, [[-1, 1]] * 3, "max")
-    assert ym == pytest.approx(float(fit.predict(xm[None])[0])) and ym > 8
+    # max at the corner (-1, 1, 1): 5 + 1.3^2 + 2 * 1.2^2 + 0.5 = 10.07
+    assert np.allclose(xm, [-1.0, 1.0, 1.0], atol=1e-6) and ym == pytest.approx(10.07, abs=1e-8)
 
 
 def test_target_region_of_a_linear_response_is_a_slab():
