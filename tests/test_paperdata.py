@@ -5,6 +5,7 @@ Where a printed value does NOT follow from the printed data, the test says so ex
 """
 import numpy as np
 import pytest
+from scipy import stats as sps
 
 from seeddem import doe, stats
 from seeddem import paperdata as P
@@ -108,13 +109,21 @@ def test_honest_fit_of_table5_does_not_give_table6():
     x, _, rel = _bbd()
     fit = stats.rsm_fit(x, rel, BBD_LOW, BBD_HIGH, "DHF")
     an = stats.anova_table(fit)
-    assert fit.rss == pytest.approx(3.5416, abs=1e-3)
-    assert an.stats["R²"] == pytest.approx(0.9706, abs=1e-4)
-    assert an.row("Pure Error").ss == pytest.approx(0.316867, abs=1e-5)   # centre points 1.19, 0.71, 0.40
+    # the expected values computed here from Table 5 alone, independently of seeddem.stats
+    z = (x - (np.array(BBD_LOW) + BBD_HIGH) / 2) / ((np.array(BBD_HIGH) - BBD_LOW) / 2)
+    m = np.column_stack([np.ones(15), z, z[:, 0] * z[:, 1], z[:, 0] * z[:, 2], z[:, 1] * z[:, 2], z ** 2])
+    coef = np.linalg.lstsq(m, rel, rcond=None)[0]
+    rss = float(np.sum((rel - m @ coef) ** 2))
+    centre = rel[np.all(np.abs(z) < 1e-9, axis=1)]
+    ss_pe = float(np.sum((centre - centre.mean()) ** 2))
+    f_lof = ((rss - ss_pe) / 3) / (ss_pe / 2)
+    assert len(centre) == 3 and fit.rss == pytest.approx(rss, rel=1e-9)             # 3.5416
+    assert an.stats["R²"] == pytest.approx(1 - rss / np.sum((rel - rel.mean()) ** 2), rel=1e-9)   # 0.9706
+    assert an.row("Pure Error").ss == pytest.approx(ss_pe, rel=1e-9)   # centre points 1.19, 0.71, 0.40
     assert P.matches_printed(an.row("Pure Error").ss, P.TABLE6_ANOVA["Pure Error"]["ss"])
     assert (an.row("Lack of Fit").df, an.row("Pure Error").df) == (3, 2)
-    assert an.row("Lack of Fit").f == pytest.approx(6.785, abs=1e-3)
-    assert an.row("Lack of Fit").p == pytest.approx(0.1312, abs=1e-3)
+    assert an.row("Lack of Fit").f == pytest.approx(f_lof, rel=1e-9)                 # 6.785
+    assert an.row("Lack of Fit").p == pytest.approx(float(sps.f.sf(f_lof, 3, 2)), rel=1e-9)   # 0.1312
     # what does agree with Table 6: D, D^2 (partial SS), the pure error and the corrected total
     for src in ("D", "D^2"):
         assert P.matches_printed(an.row(src).ss, P.TABLE6_ANOVA[src.replace("^", "")]["ss"])
@@ -228,10 +237,13 @@ def test_table9_lines_and_target_speed():
     f20 = stats.linear_fit(P.P2_TABLE9_SPEED_RPM, P.P2_TABLE9_RATE_G_S[20])
     f16 = stats.linear_fit(P.P2_TABLE9_SPEED_RPM, P.P2_TABLE9_RATE_G_S[16])
     assert f20.r > P.P2_FIG10_MIN_R and f16.r > P.P2_FIG10_MIN_R
-    assert f20.slope == pytest.approx(0.076689, abs=1e-5) and f20.intercept == pytest.approx(0.06459, abs=1e-4)
-    assert f16.slope == pytest.approx(0.056352, abs=1e-5)
+    # the expected lines from Table 9 by numpy's own least squares (slope 0.076689, intercept 0.06459; 0.056352)
+    b20, a20 = np.polyfit(P.P2_TABLE9_SPEED_RPM, P.P2_TABLE9_RATE_G_S[20], 1)
+    b16, _ = np.polyfit(P.P2_TABLE9_SPEED_RPM, P.P2_TABLE9_RATE_G_S[16], 1)
+    assert f20.slope == pytest.approx(b20, rel=1e-9) and f20.intercept == pytest.approx(a20, rel=1e-9)
+    assert f16.slope == pytest.approx(b16, rel=1e-9)
     s20 = float(stats.inverse_linear(f20, P.P2_TARGET_RATE_G_S))
-    assert s20 == pytest.approx(48.58, abs=0.01)
+    assert s20 == pytest.approx((P.P2_TARGET_RATE_G_S - a20) / b20, rel=1e-9)        # 48.58 r/min
     # the paper's 47.85 r/min comes from the unpublished Fig. 10 sweep; the Table 9 line is 0.73 r/min higher
     assert abs(s20 - P.P2_TARGET_SPEED_RPM) > 0.5
     assert float(stats.inverse_linear(f16, P.P2_TARGET_RATE_G_S)) > max(P.P2_TABLE9_SPEED_RPM)
