@@ -1,11 +1,13 @@
 """Seed model in real YADE: clump mass and inertia from every template; 50 clumps dropped on a plate."""
+import json
 from pathlib import Path
 
 import pytest
+import trimesh
 
 from seeddem import GEOMETRY_DIR
 from seeddem.runner import run_scene
-from conftest import requires_yade
+from conftest import ROOT, requires_yade
 
 TEMPLATES = sorted((GEOMETRY_DIR / "templates").glob("*.json"))
 
@@ -22,10 +24,14 @@ def test_clump_mass_and_inertia_follow_the_mesh(tmp_path):
     assert r.ok, r.reason
     rows = r.result["clumps"]
     assert len(rows) == len(TEMPLATES)
-    for row in rows:
-        # target: 1083 kg/m3 x mesh volume, and the mesh's principal moments
-        assert row["mass_kg"] == pytest.approx(row["mass_target_kg"], rel=0.01), row["template"]
-        for got, want in zip(row["inertia_kg_m2"], row["inertia_target_kg_m2"]):
+    for row, path in zip(rows, TEMPLATES):
+        # independent reference: 1083 kg/m3 x the volume and principal moments trimesh computes from the STL (mm)
+        mesh = trimesh.load(ROOT / json.loads(path.read_text())["mesh"]["source"])
+        mass = 1083.0 * mesh.volume * 1e-9
+        moments = sorted(1083.0 * mesh.principal_inertia_components * 1e-15)
+        assert row["template"] == path.stem
+        assert row["mass_kg"] == pytest.approx(mass, rel=0.01), row["template"]
+        for got, want in zip(row["inertia_kg_m2"], moments):
             assert got == pytest.approx(want, rel=0.05), row["template"]
 
 
