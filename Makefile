@@ -13,7 +13,7 @@ help:
 	@echo "make test      - the test suite (drives real YADE at smoke fidelity; analysis tests under 2 numeric kernels)"
 	@echo "make geometry  - seed meshes, sphere packings, clump templates, fidelity report (geometry/)"
 	@echo "make angle PILE=pile.csv - both repose-angle estimators on any saved pile"
-	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json] - one cylinder lift setting, several fills"
+	@echo "make lift [FIDELITY=quick FILLS=3 PARAMS=p.json CARD=material_card.json] - one cylinder lift setting, several fills"
 	@echo "make lift-compare A=dir B=dir [OUT=dir LABELS=a,b] - two lift settings side by side, paired by fill seed"
 	@echo "make pb|steepest|bbd|optimize|validate [FIDELITY=smoke|quick|paper SOURCE=sim|paper|runs.csv JOBS=1]"
 	@echo "                 - one calibration step of paper 1 (results/<step>/)"
@@ -63,7 +63,8 @@ angle: setup
 
 FILLS ?= 3
 lift: setup
-	$(PY) -m seeddem.lift --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS) $(if $(PARAMS),--params $(PARAMS)) $(if $(OUT),--out $(OUT))
+	$(PY) -m seeddem.lift $(if $(CARD),$(if $(filter command line,$(origin FIDELITY)),--fidelity $(FIDELITY)),--fidelity $(FIDELITY)) \
+	  --fills $(FILLS) --jobs $(JOBS) $(if $(PARAMS),--params $(PARAMS)) $(if $(CARD),--card $(CARD)) $(if $(OUT),--out $(OUT))
 
 # Paper 1's calibration workflow (seeddem/calibration.py). Each step writes results/<step>/ and reads the
 # previous step's results/<prev>/step.json; runs already done with the same parameters are reused.

@@ -226,6 +226,8 @@ def calibrate(out=None, fidelity="smoke", budget=BUDGET, jobs=1, noise_sd=None, 
     rec = _report(out, spec, R, model, history, best, val_rows, validated, target, tol, noise_sd, fidelity,
                   budget, time.time() - t0)
     rec["seed_offset"] = int(seed_offset)
+    from . import material_card
+    rec["material_card"] = str(material_card.write(material_card.from_adaptive(out, fidelity, spec.path, overrides), out))
     return rec
 
 

@@ -1006,6 +1006,12 @@ def calibration(root=None, fidelity="smoke", source="sim", jobs=1, allow_missing
         lines += ["", f"Validation: {', '.join(f'{a:.2f}' for a in v['angles'].values())}° -> mean {v['mean_deg']:.2f}°, "
                   f"error {v['error_pct']:.2f} % vs physical {TARGET:g} ± {TOL:g}° "
                   f"({'within' if v['within_physical_sd'] else 'outside'} one physical sd)."]
+    if "optimize" in recs:                          # the answer as a material card (seeddem/material_card.py)
+        from . import material_card
+        rec["material_card"] = str(material_card.write(material_card.from_calibration(root, source, fidelity,
+                                                                                           overrides), out))
+        lines += ["", f"Material card: `{rec['material_card']}` (and `material_card.md`); "
+                      "`make lift CARD=...` runs a lift with it."]
     atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")
     if error:
         raise InputError(f"calibration.{error[0]}", error[1])

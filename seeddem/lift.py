@@ -1,9 +1,10 @@
 """`make lift`: one cylinder-lift setting, several random fills, measured and compared.
 
-    python -m seeddem.lift --fidelity quick --fills 3 [--params my.json] [--out results/lift/NAME]
+    python -m seeddem.lift --fidelity quick --fills 3 [--params my.json] [--card material_card.json] [--out DIR]
 
 Defaults: paper 1's calibrated values (mus seed-seed 0.510, mur seed-steel 0.053, e seed-steel
-0.492; the other factors at the mid-levels of Table 1). Writes per-fill results and pile pictures,
+0.492; the other factors at the mid-levels of Table 1). ``--card``: a material card's parameters and model
+(seeddem/material_card.py; its tier unless --fidelity is given; --params still wins). Writes per-fill results and pile pictures,
 `summary.csv`, `summary.md` (mean +- sd against the physical 25.25 +- 0.49 deg) and an energy plot.
 """
 import argparse
@@ -144,7 +145,9 @@ def run(out, fidelity="quick", fills=3, params=None, jobs=1, timeout=None, first
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fidelity", default="quick", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default=None, choices=("smoke", "quick", "paper"),
+                    help="tier (default: the card's, else quick)")
+    ap.add_argument("--card", default=None, help="material card (material_card.json) whose parameters and model to use")
     ap.add_argument("--fills", type=int, default=3)
     ap.add_argument("--params", help="JSON file of scene parameters (SI) overriding the defaults")
     ap.add_argument("--out", default=None)
@@ -154,8 +157,13 @@ def main(argv=None):
     try:
         if a.fills < 1:
             raise InputError("fills", f"must be an integer >= 1, got {a.fills}")
-        params = {}
+        params, card_tier = {}, None
+        if a.card:
+            from . import material_card
+            params, card_tier = material_card.read(a.card)
+        a.fidelity = a.fidelity or card_tier or "quick"
         if a.params:
+            card_params = params
             try:
                 params = json.loads(Path(a.params).read_text())
             except (OSError, ValueError) as e:
@@ -164,6 +172,7 @@ def main(argv=None):
                 raise InputError("params", f"{a.params} must hold a JSON object of scene parameters")
             # keys starting with '_' are notes (source, purpose), not scene parameters
             params = {k: v for k, v in params.items() if not k.startswith("_")}
+            params = dict(card_params, **params)
         out = a.out or f"results/lift/{a.fidelity}"
         s = run(out, a.fidelity, a.fills, params, a.jobs, a.timeout)
     except InputError as e:
