@@ -182,8 +182,9 @@ def export(archive_dir, study, to, design=None):
         scalars = {k: v for k, v in res.items() if isinstance(v, (int, float, str)) and k not in rec["params"]
                    and k not in ("params", "status", "reason")}
         for n in names:
-            rows.append(dict(description=n, **rec["params"], **scalars, status="done", reason="",
-                             code_version=rec.get("code_version", "")))
+            row = dict(rec["params"], **scalars)       # the run's own name and record win over same-named keys
+            row.update(description=n, status="done", reason="", code_version=rec.get("code_version", ""))
+            rows.append(dict(description=row.pop("description"), **row))
     if not rows:
         studies = sorted({st for rj in arch.glob("*/run.json") for st, _ in json.loads(rj.read_text()).get("used_by", [])})
         raise InputError("study", f"no run of {archive_dir} is used by {study!r}; its studies: {', '.join(studies)}")
