@@ -17,14 +17,15 @@ from scipy import stats as sps
 
 from .errors import InputError
 from .io import atomic_savefig, atomic_write_json, atomic_write_text
+from .lift import mean_sd
 
 ANGLE = "repose_angle_deg"
 
 
 def mean_sd_se(y):
-    y = np.asarray(y, float)
-    sd = float(np.std(y, ddof=1)) if y.size > 1 else float("nan")
-    return float(np.mean(y)), sd, sd / math.sqrt(y.size) if y.size > 1 else float("nan")
+    """(mean, sd, se) of the values: lift.mean_sd plus the standard error (nan below 2 values)."""
+    m, sd = mean_sd(list(y))
+    return m, (sd if len(y) > 1 else float("nan")), (sd / math.sqrt(len(y)) if len(y) > 1 else float("nan"))
 
 
 def paired_difference(a, b):
