@@ -18,7 +18,9 @@ templates and YADE. Only a run whose key is unchanged is restored: its files go 
 ``results/restored/<key>/`` and the catalogue records it as done (note ``restored from ...``), so any study
 that asks for that key reuses it (``seeddem.study``) instead of simulating. A run whose key changed (the
 scene code, a template or YADE differs) is not restored, and the report says which component differs.
-Failed runs are never archived: a study re-runs them.
+Failed runs are never archived: a study re-runs them. An unfinished run's last checkpoint is archived as
+``archive/NAME/<key>/checkpoint.json`` and ``checkpoint/`` (seeddem/checkpoints.py); ``restore`` puts it
+where the next study that asks for that key resumes from it, and packing the run once done drops it.
 
 ``export`` writes one archived study's runs as a run table (one row per run: its name, every parameter, the
 result's scalar values, ``status``, the ``code_version`` that made it), without restoring anything. That is how
@@ -35,6 +37,7 @@ from pathlib import Path
 
 from . import RESULTS_DIR
 from . import catalogue as catmod
+from . import checkpoints
 from .errors import InputError
 from .io import atomic_write_bytes, atomic_write_json, rewrite_strings
 
@@ -63,19 +66,24 @@ def _copy_run_files(src, dst, old, new, skip=()):
     return [f.name for f in files]
 
 
-def done_runs(cat, study_dirs):
-    """{key: (catalogue row, [(study, name), ...])} of every done run of the given study directories."""
-    out, known = {}, cat.studies()
-    sids = []
+def _study_ids(cat, study_dirs):
+    """The catalogue's study ids of the given directories (a directory holding studies, like the chain's OUT
+    with pb/, steepest/, bbd/, ..., stands for all of them)."""
+    known, sids = cat.studies(), []
     for sd in study_dirs:
         sid = str(Path(sd).resolve())
-        # a directory holding studies (the chain's OUT: pb/, steepest/, bbd/, ...) stands for all of them
         inside = [k for k in known if k.startswith(sid + os.sep)]
         if sid not in known and not inside:
             raise InputError("study", f"{sd} is not in the catalogue {cat.path} (accepted: a study directory "
                              f"that has run, or one holding such, e.g. one of: {', '.join(known[:5]) or 'none yet'})")
         sids += [sid] if sid in known else inside
-    for sid in sids:
+    return sids
+
+
+def done_runs(cat, study_dirs):
+    """{key: (catalogue row, [(study, name), ...])} of every done run of the given study directories."""
+    out = {}
+    for sid in _study_ids(cat, study_dirs):
         for row in cat.study_rows(sid):
             if row["status"] != "done" or not row["result_path"] or not Path(row["result_path"]).exists():
                 continue
@@ -84,8 +92,9 @@ def done_runs(cat, study_dirs):
 
 
 def pack(study_dirs, to, catalogue=None, log=sys.stderr):
-    """Copy every done run of ``study_dirs`` into ``to/<key>/``; runs already there are kept. Returns
-    (number packed now, number already in the archive)."""
+    """Copy every done run of ``study_dirs`` into ``to/<key>/``; runs already there are kept. The last
+    checkpoint of every unfinished run goes there too (seeddem/checkpoints.py), so another checkout resumes
+    it. Returns (number packed now, number already in the archive)."""
     cat = catmod.Catalogue(catalogue)
     to = Path(to)
     new = old = 0
@@ -105,9 +114,14 @@ def pack(study_dirs, to, catalogue=None, log=sys.stderr):
         rec.update(script=Path(row["script"]).name, params=json.loads(row["params_json"]),
                    used_by=sorted([list(u) for u in uses]), files=files, packed_at=time.time())
         atomic_write_json(dst / "run.json", rec)      # last: a run without run.json is not archived
+        checkpoints.drop(dst)                        # done: its checkpoint is no longer needed
         new += 1
+    rows = [(os.path.relpath(sid, RESULTS_DIR.parent), row) for sid in _study_ids(cat, study_dirs)
+            for row in cat.study_rows(sid)]
+    n_ck = checkpoints.pack(rows, to, _ROW_FIELDS)
     if log:
-        print(f"archive {to}: {new} run(s) packed, {old} already there", file=log, flush=True)
+        print(f"archive {to}: {new} run(s) packed, {old} already there"
+              + (f", {n_ck} unfinished run(s)' checkpoint(s)" if n_ck else ""), file=log, flush=True)
     return new, old
 
 
@@ -127,7 +141,7 @@ def restore(archives, catalogue=None, dest=None, log=sys.stderr):
     Returns {"restored": [...], "present": [...], "stale": [(key, why), ...]}."""
     cat = catmod.Catalogue(catalogue)
     dest = Path(dest) if dest else RESULTS_DIR / "restored"
-    out = {"restored": [], "present": [], "stale": []}
+    out = {"restored": [], "present": [], "stale": [], "checkpoints": []}
     for arch in archives:
         arch = Path(arch)
         if not arch.is_dir():
@@ -153,9 +167,21 @@ def restore(archives, catalogue=None, dest=None, log=sys.stderr):
                     f"for {study}/{name})")
             cat.mark_done_adopted(key, wd, rec.get("wall_time_s"), note)
             out["restored"].append(key)
+        for rp in sorted(arch.glob(f"*/{checkpoints.RECORD}")):
+            if (rp.parent / "run.json").exists():
+                continue
+            rec = json.loads(rp.read_text())
+            key, comp = catmod.run_key(rec["script"], rec["params"])
+            ok, why = checkpoints.restore(rp, key)
+            if ok:
+                out["checkpoints"].append(key)
+            elif key != rec["key"]:
+                out["stale"].append((rec["key"], "checkpoint: " + _differs(rec, comp)))
     if log:
         print(f"restore: {len(out['restored'])} run(s) restored, {len(out['present'])} already in the catalogue, "
-              f"{len(out['stale'])} not restored (this checkout would not make them)", file=log, flush=True)
+              f"{len(out['stale'])} not restored (this checkout would not make them)"
+              + (f"; {len(out['checkpoints'])} unfinished run(s)' checkpoint(s) to results/checkpoints/ (the study "
+                 f"that runs them resumes there)" if out["checkpoints"] else ""), file=log, flush=True)
         for key, why in out["stale"]:
             print(f"  not restored {key}: {why}", file=log, flush=True)
     return out

@@ -39,9 +39,12 @@ import time
 from pathlib import Path
 
 from . import PROJECT_ROOT, RESULTS_DIR, YADE_SCRIPTS
+from . import checkpoints
+from .runner import scene_params
+
+NON_DETERMINING = scene_params.NON_DETERMINING
 
 STATUSES = ("queued", "running", "done", "failed")
-NON_DETERMINING = ("output", "description", "vtk_dir", "max_wall_s")
 # modules whose whole effect on a run is the validated parameter dict (part of the key anyway)
 _PARAM_ONLY_MODULES = ("scene_params.py", "fidelity.py")
 HEARTBEAT_S = 30.0
@@ -465,6 +468,21 @@ def _fmt_s(s):
     return f"{s:.0f} s" if s < 120 else f"{s / 60:.1f} min"
 
 
+def _last_progress(log_path):
+    """The scene's last progress line in its log ('[  812 s] lift t=1.234 s ...'), or ''."""
+    if not log_path:
+        return ""
+    try:
+        with open(log_path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 4096))
+            tail = f.read().decode(errors="replace").splitlines()
+    except OSError:
+        return ""
+    lines = [l for l in tail if l.startswith("[") and "] " in l]
+    return lines[-1].strip() if lines else ""
+
+
 def status_text(cat, study=None, show_all=False):
     now = time.time()
     studies = [str(Path(study).resolve())] if study else cat.studies()
@@ -493,6 +511,13 @@ def status_text(cat, study=None, show_all=False):
         for r in live_running:
             lines.append(f"  running  {r['name']}: attempt {r['attempts']} on {r['host']} ({r['runner']}), "
                          f"for {_fmt_s(now - (r['started_at'] or now))}")
+            last = _last_progress(r["log_path"])
+            if last:
+                lines.append(f"           now: {last}")
+        for r in rows:                  # where a long run stands: its last checkpoint (resumes from there)
+            ptr = checkpoints.info(r["workdir"]) if r["status"] != "done" and r["workdir"] else None
+            if ptr:
+                lines.append(f"  {r['status']:8s} {r['name']}: {checkpoints.describe(ptr, now)}")
         for r in rows:
             if r["status"] == "failed":
                 lines.append(f"  FAILED   {r['name']} [{r['fault']}] after {r['attempts']} attempt(s): {r['reason']}")

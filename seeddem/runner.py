@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import YADE_SCRIPTS
+from . import checkpoints
 from .errors import InputError
 from .io import atomic_write_json
 
@@ -128,7 +129,11 @@ def run_scene(script, params, workdir, threads=1, timeout=None, validate=True, o
     if pdeathsig and _SETPRIV:
         cmd = [_SETPRIV, "--pdeathsig", "KILL"] + cmd
     t0 = time.time()
-    with open(log_path, "w") as log:
+    # a run resuming from its checkpoint (yade_scripts/checkpoint.py) continues its log
+    resuming = checkpoints.info(workdir) is not None
+    with open(log_path, "a" if resuming else "w") as log:
+        if resuming:
+            log.write(f"\n--- resumed from {workdir / 'checkpoint'} at {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
         log.write("$ " + " ".join(cmd) + "\n")
         log.flush()
         # own process group, so a timeout kills YADE and anything it started

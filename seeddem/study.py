@@ -33,6 +33,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 from . import catalogue as catmod
+from . import checkpoints
 from .errors import InputError
 from .io import atomic_write_json, atomic_write_text, rewrite_strings
 from .runner import RunResult, fault_kind, retryable, run_scene, validate_params
@@ -390,6 +391,7 @@ def _run_one(cat, owner, runner, client, r, threads, timeout, retries, prog, wai
 def _execute(cat, runner, client, r, threads, timeout):
     r.wd.mkdir(parents=True, exist_ok=True)
     (r.wd / "key.txt").unlink(missing_ok=True)
+    checkpoints.seed(r.key, r.wd)        # a checkpoint restored from an archive: the run resumes from it
     if runner == "dask":
         from .distributed import run_on_dask
         return run_on_dask(client, r.script, r.params, r.wd, threads=threads, timeout=timeout,

@@ -71,6 +71,10 @@ class OptParam(Param):
 LAWS = ('hertz_mindlin', 'linear')
 WALL_MATERIALS = ('steel', 'aluminium', 'plexiglass', 'plastic', 'brush')
 
+# Parameters that do not change what a run computes: left out of its identity (the run catalogue's key,
+# a checkpoint's owner), so a run is reused or resumed across them.
+NON_DETERMINING = ('output', 'description', 'vtk_dir', 'max_wall_s')
+
 # Parameters every scene has.
 COMMON = {
     'fidelity': Param('smoke', choices=tuple(fidelity.TIERS), doc='fidelity tier (fidelity.py)'),
@@ -165,6 +169,12 @@ LIFT = {
     'max_lift': Param(0.15, 0, 1, lo_open=True, unit='m', doc='jammed if seeds remain after this rise'),
     'rest_min_time': Param(0.1, 0, None, unit='s', doc='after the lift: at least this long'),
     'rest_max_time': Param(2.0, 0, None, lo_open=True, unit='s', doc='after the lift: fail after'),
+    'rest_basis': Param('all', choices=('all', 'pile'),
+                        doc="the rest criterion over every seed on the plate ('all'), or over the seeds touching "
+                            "another seed ('pile': rattlers rolling away do not hold the run)"),
+    'checkpoint_every_sim_s': Param(0.0, 0, None, unit='s',
+                                    doc='save the run (and reload it) at this simulated-time period; started '
+                                        'again, it resumes from the last checkpoint (checkpoint.py); 0: off'),
     'track_energy': Param('fill', choices=('fill', 'all'),
                           doc='O.trackEnergy and the law energies during the fill only (its balance is '
                               'checked; ~9 % of the step cost) or during the whole run'),

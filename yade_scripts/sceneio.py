@@ -25,6 +25,13 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
 import scene_params  # noqa: E402  (sibling module; __file__ is /usr/bin/yade inside YADE)
 
 _T0 = time.time()
+# wall and CPU time of the earlier processes of a run resumed from a checkpoint (checkpoint.py)
+PRIOR = {'wall_s': 0.0, 'cpu_s': 0.0, 'segments': 1}
+
+
+def elapsed():
+    """(wall s, CPU s, processes) of the whole run so far, earlier processes of a resumed run included."""
+    return (time.time() - _T0 + PRIOR['wall_s'], time.process_time() + PRIOR['cpu_s'], PRIOR['segments'])
 
 
 def _from_batch_table(defaults):
@@ -101,6 +108,7 @@ def _atomic_json(path, obj):
 
 def _metadata(P):
     from yade import O
+    wall, cpu, segments = elapsed()
     return {
         'scene': P['_scene'],
         'params': {k: v for k, v in P.items() if not k.startswith('_')},
@@ -110,10 +118,11 @@ def _metadata(P):
         'dt_s': O.dt,
         'steps': O.iter,
         'sim_time_s': O.time,
-        'wall_time_s': time.time() - _T0,
+        'wall_time_s': wall,
         # the process's own CPU time (all threads): a one-core cost less sensitive than wall time to other
         # jobs on the machine; the load average says how busy the machine was (BENCHMARKS.md)
-        'cpu_time_s': time.process_time(),
+        'cpu_time_s': cpu,
+        'processes': segments,        # > 1: resumed from a checkpoint (the times are the sums)
         'peak_rss_mib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         'load_avg_1min': os.getloadavg()[0],
     }
