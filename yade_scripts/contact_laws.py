@@ -467,8 +467,14 @@ class ContactLaw:
             else:
                 pair.zeta = beta_edem(pair.e) if self.basis == 'edem' else linear_zeta_for(pair.e_contact)
             pair.krot = self.kr if pair.mur > 0 and self.rolling != 'edem_standard' else 0.0
-        pair.R_rolling = 'r1 r2/(r1 + r2) of the member spheres' if wall_mid is None else \
-            'member sphere radius r'
+        if self.rolling == 'epsd':
+            pair.R_rolling = 'r1 r2/(r1 + r2) of the member spheres' if wall_mid is None else \
+                'member sphere radius r'
+        elif self.rolling == 'edem_lever':
+            pair.R_rolling = 'mean distance of the contact point from the centres of mass of the contact\'s ' \
+                             'seeds (fixed at its set-up)'
+        else:
+            pair.R_rolling = 'distance of the contact point from each seed\'s centre of mass (every step)'
 
     def _m0(self, ss):
         if self.m_seed is None:
