@@ -45,6 +45,7 @@ from .errors import InputError, OptimiserFailure
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
 from .study import run_study
+from .runner import TIERS
 
 SCRIPT = "cylinder_lift.py"
 FACTORS = PROJECT_ROOT / "designs" / "adaptive_paper1.toml"
@@ -464,7 +465,7 @@ def _report(out, spec, R, model, history, best, val_rows, validated, target, tol
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m seeddem.adaptive", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--fidelity", default="smoke", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default="smoke", choices=TIERS)
     ap.add_argument("--budget", type=int, default=BUDGET, help="total simulations, validation included")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--noise-sd", type=float, default=None, help="fill-to-fill sd of one run (deg)")

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from .errors import InputError
+from .runner import TIERS
 from .io import atomic_write_json, atomic_write_text
 from .lift import PAPER1_CALIBRATED
 from .metering import OPERATING_POINT
@@ -35,7 +36,6 @@ SCENES = {
     "metering": ("fluted_wheel.py", OPERATING_POINT,
                  lambda r: (r.get("n_in", 0), r.get("n_in", 0) * r.get("n_spheres_per_seed", 0))),
 }
-TIERS = ("smoke", "quick", "paper")
 
 
 def metrics(result, threads):

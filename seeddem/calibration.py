@@ -50,6 +50,7 @@ from .errors import InputError, OptimiserFailure
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
 from .study import run_study
+from .runner import TIERS
 
 SCRIPT = "cylinder_lift.py"
 DESIGNS = PROJECT_ROOT / "designs"
@@ -1054,7 +1055,7 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("step", choices=STEPS + ("calibration",))
-    ap.add_argument("--fidelity", default="smoke", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default="smoke", choices=TIERS)
     ap.add_argument("--source", default="sim", help="sim (default: simulate / the previous step), paper, or a runs CSV")
     ap.add_argument("--jobs", type=int, default=1, help="runs in parallel (each single-threaded)")
     ap.add_argument("--out", default=None, help="output directory (default results/<step>; calibration: the root, "

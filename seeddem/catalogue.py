@@ -25,7 +25,6 @@ of that run is killed. Keep the file on a local disk (SQLite WAL does not work o
 runner only the client writes it.
 """
 import argparse
-import ast
 import contextlib
 import hashlib
 import json
@@ -41,12 +40,11 @@ from pathlib import Path
 from . import PROJECT_ROOT, RESULTS_DIR, YADE_SCRIPTS
 from . import checkpoints
 from .runner import scene_params
+import code_version as _code_version  # noqa: E402  (yade_scripts, on sys.path through .runner)
 
 NON_DETERMINING = scene_params.NON_DETERMINING
 
 STATUSES = ("queued", "running", "done", "failed")
-# modules whose whole effect on a run is the validated parameter dict (part of the key anyway)
-_PARAM_ONLY_MODULES = ("scene_params.py", "fidelity.py")
 HEARTBEAT_S = 30.0
 STALE_S = 300.0
 
@@ -115,43 +113,14 @@ def _sha(data: bytes):
     return hashlib.sha256(data).hexdigest()
 
 
-def _yade_imports(path, seen):
-    """The script and the yade_scripts modules it imports, transitively (by static analysis)."""
-    path = Path(path)
-    if path in seen or not path.exists():
-        return
-    seen.add(path)
-    try:
-        tree = ast.parse(path.read_text())
-    except (SyntaxError, UnicodeDecodeError):
-        return
-    for node in ast.walk(tree):
-        names = []
-        if isinstance(node, ast.Import):
-            names = [a.name.split(".")[0] for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
-            names = [node.module.split(".")[0]]
-        for n in names:
-            mod = YADE_SCRIPTS / f"{n}.py"
-            if mod.exists() and mod.name not in _PARAM_ONLY_MODULES:
-                _yade_imports(mod, seen)
-
-
 def code_files(script):
-    """The files a scene's code version hashes: the script, the yade_scripts modules it imports and the
-    data files in yade_scripts/."""
-    files = set()
-    _yade_imports(resolve_script(script), files)
-    return files | set(YADE_SCRIPTS.glob("*.json"))
+    """The files a scene's code version hashes (yade_scripts/code_version.py)."""
+    return {Path(f) for f in _code_version.code_files(str(resolve_script(script)))}
 
 
 def code_version(script):
     """Hash of the scene script, the yade_scripts modules it imports and the data files in yade_scripts/."""
-    files = code_files(script)
-    h = hashlib.sha256()
-    for f in sorted(files, key=lambda p: p.name):
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()[:16]
+    return _code_version.code_version(str(resolve_script(script)))
 
 
 _YADE_VERSION = {}

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .errors import InputError
 from .io import atomic_write_text
+from .runner import TIERS
 
 
 def _rel(p, out):
@@ -127,7 +128,7 @@ def section_gap(out, jobs):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="results/demo")
-    ap.add_argument("--fidelity", default="quick", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default="quick", choices=TIERS)
     ap.add_argument("--fills", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--skip-lift", action="store_true", help="only the seconds-long sections")

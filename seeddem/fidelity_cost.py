@@ -47,6 +47,7 @@ from .io import atomic_write_json, atomic_write_text
 from .lift import PAPER1_CALIBRATED
 from .study import run_study
 from . import tables
+from .runner import TIERS
 
 SCRIPT = "cylinder_lift.py"
 PHYS_SD = float(paperdata.PHYSICAL_REPOSE_SD_DEG)
@@ -318,7 +319,7 @@ def _summary(rec, tabs, refs, fits):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m seeddem.fidelity_cost", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sweeps", default=",".join(SWEEPS))
-    ap.add_argument("--base", default="quick", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--base", default="quick", choices=TIERS)
     ap.add_argument("--fills", type=int, default=FILLS)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default=None)

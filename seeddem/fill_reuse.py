@@ -41,6 +41,7 @@ from .errors import InputError
 from .factors import load_factor_file
 from .io import atomic_write_json, atomic_write_text
 from .study import run_study
+from .runner import TIERS
 
 SCRIPT = "cylinder_lift.py"
 FACTORS = Path(__file__).resolve().parent.parent / "designs" / "adaptive_friction.toml"
@@ -233,7 +234,7 @@ def _write(out, rec, fs):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m seeddem.fill_reuse", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--fidelity", default="smoke", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default="smoke", choices=TIERS)
     ap.add_argument("--fills", type=int, default=FILLS)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--factors", default=str(FACTORS))

@@ -19,6 +19,7 @@ from . import paperdata
 from .errors import InputError
 from .io import atomic_savefig, atomic_write_json, atomic_write_text
 from .study import run_study
+from .runner import TIERS
 
 # Paper 1: the optimum of the Box-Behnken step (D, H, F), the rest at Table 1 mid-levels (SI).
 PAPER1_CALIBRATED = {
@@ -145,7 +146,7 @@ def run(out, fidelity="quick", fills=3, params=None, jobs=1, timeout=None, first
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--fidelity", default=None, choices=("smoke", "quick", "paper"),
+    ap.add_argument("--fidelity", default=None, choices=TIERS,
                     help="tier (default: the card's, else quick)")
     ap.add_argument("--card", default=None, help="material card (material_card.json) whose parameters and model to use")
     ap.add_argument("--fills", type=int, default=3)

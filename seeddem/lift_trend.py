@@ -12,6 +12,7 @@ from pathlib import Path
 from .io import atomic_savefig, atomic_write_text
 from .lift import PAPER1_CALIBRATED, mean_sd
 from .study import run_study
+from .runner import TIERS
 
 SWEEPS = {"mus_seed_seed": (0.2, 0.5, 0.8), "mur_seed_wall": (0.0, 0.05, 0.15)}
 CENTRE = {"mus_seed_seed": 0.5, "mur_seed_wall": 0.05}
@@ -126,7 +127,7 @@ def _plot(rows, path, fidelity):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--fidelity", default="smoke", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default="smoke", choices=TIERS)
     ap.add_argument("--fills", type=int, default=3)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default=None)

@@ -37,6 +37,7 @@ from . import paperdata as P
 from .errors import InputError
 from .factors import load_factor_file
 from .io import atomic_savefig, atomic_write_json, atomic_write_text
+from .runner import TIERS
 from .study import run_study
 
 if str(YADE_SCRIPTS) not in sys.path:
@@ -504,7 +505,7 @@ def run_one(out, fidelity="quick", params=None, timeout=None, log=sys.stderr):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m seeddem.metering", description=__doc__.split("\n\n")[0])
     ap.add_argument("study", choices=list(STUDIES) + ["all", "one"])
-    ap.add_argument("--fidelity", default="smoke", choices=("smoke", "quick", "paper"))
+    ap.add_argument("--fidelity", default="smoke", choices=TIERS)
     ap.add_argument("--source", default="sim", help="sim (default) | paper | path/to/runs.csv")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default=None)

@@ -26,6 +26,8 @@ if str(YADE_SCRIPTS) not in sys.path:
     sys.path.insert(0, str(YADE_SCRIPTS))
 import scene_params  # noqa: E402  (stdlib-only module shared with the YADE side)
 
+TIERS = scene_params.fidelity.TIERS     # the fidelity tiers (yade_scripts/fidelity.py): the one list
+
 YADE = os.environ.get("SEEDDEM_YADE", "yade")
 
 

@@ -38,9 +38,7 @@ def test_key_depends_on_everything_that_determines_the_run_and_nothing_else(tmp_
     scene.write_text("import sceneio\nprint('v2')\n")                   # an uncommitted edit of the scene
     assert _key(scene, base) != k1
     # the modules a scene imports count, another scene's do not
-    s = set()
-    C._yade_imports(C.resolve_script("drop_pile.py"), s)
-    names = {p.name for p in s}
+    names = {p.name for p in C.code_files("drop_pile.py")}
     assert {"drop_pile.py", "sceneio.py", "contact_laws.py", "seedclumps.py"} <= names
     assert "cylinder_lift.py" not in names and "scene_params.py" not in names
 

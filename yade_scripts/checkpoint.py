@@ -28,6 +28,7 @@ import os
 import sys
 import time
 
+import code_version
 import sceneio
 from scene_params import NON_DETERMINING
 
@@ -46,27 +47,13 @@ def _file_hash(h, path):
         h.update(b'missing:' + path.encode())
 
 
-def _code_files():
-    """The scene script, the yade_scripts modules it has imported (call after the scene's imports) and the
-    data files there: what the run catalogue's code version hashes (seeddem/catalogue.py)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    files = {os.path.abspath(sys.argv[0])} | set(glob.glob(os.path.join(here, '*.json')))
-    for m in list(sys.modules.values()):
-        f = getattr(m, '__file__', None)
-        if f and os.path.dirname(os.path.abspath(f)) == here:
-            files.add(os.path.abspath(f))
-    return sorted(files)
-
-
 def identity(P):
-    """Hash of what determines the run: its parameters, its code and data, the files the parameters name
-    (template, reused fill) and the YADE version."""
+    """Hash of what determines the run: its parameters, its scene's code version (code_version.py, as the run
+    catalogue has it), the files the parameters name (template, reused fill) and the YADE version."""
     h = hashlib.sha256()
     det = {k: v for k, v in P.items() if k not in NON_DETERMINING and not k.startswith('_')}
     h.update(json.dumps(det, sort_keys=True, default=str).encode())
-    for f in _code_files():
-        h.update(os.path.basename(f).encode())
-        _file_hash(h, f)
+    h.update(code_version.code_version(sys.argv[0]).encode())
     for k in ('template', 'fill_from'):
         if P.get(k):
             _file_hash(h, P[k])

@@ -1,13 +1,15 @@
 """Fidelity tiers: the one place that says what `smoke`, `quick` and `paper` change, per scene.
 
-smoke : seconds, for tests (few seeds, coarse clumps, soft contacts, short runs);
-quick : minutes, for the demo;
-paper : the papers' full geometry and seed model (hours).
+smoke     : seconds, for tests (few seeds, coarse clumps, soft contacts, short runs);
+quick     : minutes, for the demo;
+full_cone : paper 1's own test, the cone filled to the brim and lifted at 0.02 m/s, with the cheapest seed
+            model and stiffness (an hour or two; checkpointed, it resumes across sessions);
+paper     : the papers' full geometry and seed model (days).
 Values here override a scene's defaults; explicitly given parameters override the tier.
 The benchmark (`make bench`) reports how far each tier's answer is from `paper`.
 """
 
-TIERS = ('smoke', 'quick', 'paper')
+TIERS = ('smoke', 'quick', 'full_cone', 'paper')
 
 _VALUES = {
     # what each tier of the cone lift changes: seed count (fill height), clump template, stiffness
@@ -23,6 +25,14 @@ _VALUES = {
                   'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 10},
         'quick': {'n_seeds': 1000, 'template': 'geometry/templates/paper1_fit4.json',
                   'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 30},
+        # full_cone: 8000 seeds poured (the loose lattice stands in a temporary cylinder above the brim),
+        # settled, struck off at the brim (about 7 500 stay: paper 1's "about 7 000"), lifted at paper 1's
+        # 0.02 m/s. fit4 and modulus x 0.001 are what makes it affordable (CPU ~ seeds^1.54, steps ~
+        # scale^0.41); their cost in degrees at quick is in docs/VALIDATION.md ("The full-cone tier").
+        # A checkpoint every 0.5 s of simulated time (~5 min of wall time), so a run outlives a session.
+        'full_cone': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_fit4.json',
+                      'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.02, 'pair_fix_period': 30,
+                      'checkpoint_every_sim_s': 0.5, 'fill_max_time': 3.0},
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
                   'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 30},
     },
