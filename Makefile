@@ -28,6 +28,7 @@ help:
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
 	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
+	@echo "make estimators FROM=\"archive/a results/b\" [OUT=dir] - image, surface and angle-ruler readings of the same piles"
 	@echo "make archive STUDY=\"results/a results/b\" TO=archive/name - pack studies' finished runs for git (a chain's OUT packs each step)"
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
 	@echo "make archive-export FROM=archive/name STUDY=dir TO=runs.csv [DESIGN=f.toml] - an archived study as a run table"
@@ -113,6 +114,12 @@ fidelity-cost: setup
 lift-compare: setup
 	@test -n "$(A)" -a -n "$(B)" || { echo "usage: make lift-compare A=results/lift/one B=results/lift/other [OUT=dir LABELS=a,b]"; exit 2; }
 	$(PY) -m seeddem.lift_compare $(A) $(B) $(if $(OUT),--out $(OUT)) $(if $(LABELS),--labels $(LABELS))
+
+# The repose-angle readings side by side on the same piles (seeddem/estimator_spread.py): image, surface and the
+# emulated digital angle ruler of paper 1's physical test, per tier and pile size; FROM = run, study or archive dirs
+estimators: setup
+	@test -n "$(FROM)" || { echo "usage: make estimators FROM=\"archive/lift-rolling-quick results/lift\" [OUT=dir]"; exit 2; }
+	$(PY) -m seeddem.estimator_spread $(FROM) --out $(or $(OUT),results/estimators)
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)
