@@ -28,6 +28,7 @@ help:
 	@echo "make status [STUDY=results/pb] - progress and failures of the studies in results/catalogue.sqlite"
 	@echo "make study SCENE=drop_pile.py RUNS=runs.json|runs.table STUDY=dir [JOBS= THREADS= RUNNER=local|dask|batch SCHEDULER=tcp://host:8786]"
 	@echo "make check-input KIND=params|factors|table|template|observations FILE=... [SCENE=...]"
+	@echo "make tier-offsets DIRS=\"results/tier/smoke results/tier/quick\" REF=results/lift-full-cone - each tier against the full cone"
 	@echo "make estimators FROM=\"archive/a results/b\" [OUT=dir] - image, surface and angle-ruler readings of the same piles"
 	@echo "make archive STUDY=\"results/a results/b\" TO=archive/name - pack studies' finished runs for git (a chain's OUT packs each step)"
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
@@ -46,6 +47,10 @@ test: setup
 	OPENBLAS_CORETYPE=$(KERNEL_A) $(PYTEST) -q --durations=15 tests
 	@echo "make test: the analysis-only tests again under a second numeric kernel (OPENBLAS_CORETYPE=$(KERNEL_B))"
 	OPENBLAS_CORETYPE=$(KERNEL_B) $(PYTEST) -q -m "not yade" tests
+
+# do the tests catch a wrong physics? three deliberate faults, each in a scratch copy (scripts/mutation_check.py)
+mutation-check: setup
+	$(PY) scripts/mutation_check.py
 
 # analysis-only tests (no YADE runs), for quick iteration
 test-fast: setup
@@ -120,6 +125,11 @@ lift-compare: setup
 estimators: setup
 	@test -n "$(FROM)" || { echo "usage: make estimators FROM=\"archive/lift-rolling-quick results/lift\" [OUT=dir]"; exit 2; }
 	$(PY) -m seeddem.estimator_spread $(FROM) --out $(or $(OUT),results/estimators)
+
+# each tier's angle against the full cone at the same parameters, with its cost (seeddem/tier_offsets.py)
+tier-offsets: setup
+	@test -n "$(DIRS)" -a -n "$(REF)" || { echo "usage: make tier-offsets DIRS=\"results/tier/smoke results/tier/quick\" REF=results/lift-full-cone [OUT=dir]"; exit 2; }
+	$(PY) -m seeddem.tier_offsets $(DIRS) --ref $(REF) $(if $(OUT),--out $(OUT))
 
 lift-trend: setup
 	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)

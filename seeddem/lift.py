@@ -32,8 +32,9 @@ PHYSICAL_MEAN = float(paperdata.PHYSICAL_REPOSE_MEAN_DEG)
 PHYSICAL_SD = float(paperdata.PHYSICAL_REPOSE_SD_DEG)
 
 SUMMARY_KEYS = ("repose_angle_deg", "repose_angle_left_deg", "repose_angle_right_deg",
-                "repose_angle_surface_deg", "pile_height_m", "base_radius_m", "mass_lost_g",
-                "n_seeds_in", "wall_time_s")
+                "repose_angle_surface_deg", "repose_angle_ruler_deg", "pile_height_m", "base_radius_m",
+                "mass_lost_g", "n_seeds_in", "n_struck_off", "fill_height_m", "fill_bulk_density_kg_m3",
+                "wall_time_s", "cpu_time_s")
 
 
 def lift_runs(params, fidelity, fills, first_seed=1):
@@ -79,6 +80,8 @@ def summary_markdown(rows, failed, fidelity, params):
                          w=r["wall_time_s"]))
     lines += ["", f"- image estimator (paper's method): **{a_mean:.2f} ± {a_sd:.2f}°** (mean ± sd over fills)",
               f"- surface estimator (3-D cone fit): {s_mean:.2f} ± {s_sd:.2f}°",
+              "- digital angle ruler (paper 1's reading of its physical piles, emulated): {:.2f} ± {:.2f}°".format(
+                  *mean_sd([r.get("repose_angle_ruler_deg") for r in rows])),
               f"- physical test (paper 1, five trials): {PHYSICAL_MEAN:.2f} ± {PHYSICAL_SD:.2f}°",
               f"- difference simulated − physical: {a_mean - PHYSICAL_MEAN:+.2f}° "
               f"({(a_mean - PHYSICAL_MEAN) / PHYSICAL_SD:+.1f} physical sd). Nothing was tuned to the "
@@ -118,15 +121,20 @@ def energy_plot(results, path):
 
 def run(out, fidelity="quick", fills=3, params=None, jobs=1, timeout=None, first_seed=1, log=sys.stderr):
     from .angle_cli import plot_pile, read_pile_csv
+    from .angle_ruler import measure_ruler
     out = Path(out)
     params = dict(params or {})
     runs = lift_runs(params, fidelity, fills, first_seed)
     results = run_study("cylinder_lift.py", runs, out, jobs=jobs, timeout=timeout, log=log)
-    rows, failed = summarise(results)
     for name, r in results.items():
         if r.ok:
             pile = read_pile_csv(r.result["pile_csv"])
             plot_pile(pile, r.result, out / "runs" / name)
+            try:        # paper 1's reading of its physical piles, on the simulated one (seeddem/angle_ruler.py)
+                r.result["repose_angle_ruler_deg"] = measure_ruler(pile)["repose_angle_ruler_deg"]
+            except ValueError:
+                r.result["repose_angle_ruler_deg"] = None
+    rows, failed = summarise(results)
     header = ["run", "seed"] + list(SUMMARY_KEYS)
     csv = [",".join(header)] + [",".join(str(r[k]) for k in header) for r in rows]
     atomic_write_text(out / "summary.csv", "\n".join(csv) + "\n")
@@ -136,9 +144,11 @@ def run(out, fidelity="quick", fills=3, params=None, jobs=1, timeout=None, first
         energy_plot(results, out / "energy.png")
     a_mean, a_sd = mean_sd([r["repose_angle_deg"] for r in rows])
     s_mean, s_sd = mean_sd([r["repose_angle_surface_deg"] for r in rows])
+    r_mean, r_sd = mean_sd([r.get("repose_angle_ruler_deg") for r in rows])
     summary = {"fidelity": fidelity, "fills": fills, "n_done": len(rows), "failed": failed,
                "repose_angle_mean_deg": a_mean, "repose_angle_sd_deg": a_sd,
                "repose_angle_surface_mean_deg": s_mean, "repose_angle_surface_sd_deg": s_sd,
+               "repose_angle_ruler_mean_deg": r_mean, "repose_angle_ruler_sd_deg": r_sd,
                "physical_mean_deg": PHYSICAL_MEAN, "physical_sd_deg": PHYSICAL_SD, "rows": rows}
     atomic_write_json(out / "summary.json", json.loads(json.dumps(summary, default=float).replace("NaN", "null")))
     return summary
