@@ -52,7 +52,8 @@ TARGET = P.P2_TARGET_RATE_G_S
 TIMEOUT_S = {"smoke": 1200.0, "quick": 3 * 3600.0, "paper": None}
 SEED_BASE = {"l4": 5001, "supplementary": 6001, "speed": 7001, "one": 8001}
 REPLICATE_SEED_STEP = 100          # replicate r of design run i: seed SEED_BASE + 100 (r - 1) + i
-RESULT_COLUMNS = ("metering_rate_g_s", "rate_sd_g_s", "rate_cv", "groove_period_cv", "seeds_per_groove",
+RESULT_COLUMNS = ("metering_rate_g_s", "seeds_per_s", "seed_mass_mg", "rate_sd_g_s", "rate_cv", "groove_period_cv",
+                  "seeds_per_groove",
                   "groove_fill_fraction", "startup_s", "window_s", "n_in", "n_in_device", "n_counted", "n_lost",
                   "mass_balance_closes", "n_brush_passes_window", "n_counted_after_brush_pass", "n_in_box_end",
                   "steps", "steps_per_s", "wall_time_s", "cpu_time_s", "status", "reason")
@@ -192,6 +193,8 @@ def write_runs_csv(out, spec, runs, results):
                 row.append(r.reason)
             elif c == "wall_time_s":
                 row.append(round(float(res.get("wall_time_s", r.wall_time_s) or 0.0), 1))
+            elif c == "seed_mass_mg":
+                row.append(1e6 * res["seed_mass_kg"] if res.get("seed_mass_kg") else "")
             else:
                 v = res.get(c)
                 row.append("" if v is None else v)
@@ -234,17 +237,21 @@ def comparison(out, runs, results):
         if ref is None:
             continue
         ours = r.result.get(RESPONSE) if r.ok else None
+        # the count and the mass told apart: seeds/s, and the seed mass that turns it into g/s
+        sps = r.result.get("seeds_per_s", "") if r.ok else ""
+        mg = 1e6 * r.result["seed_mass_kg"] if r.ok and r.result.get("seed_mass_kg") else ""
         rows.append([name, p.get("wheel_speed_rpm", 47.85), 1e3 * p.get("groove_radius", 0.003),
-                     p.get("groove_count", 20), ours if ours is not None else "", ref, src,
+                     p.get("groove_count", 20), ours if ours is not None else "", sps, mg, ref, src,
                      (ours / ref) if ours is not None else "", r.result.get("seeds_per_groove", "") if r.ok else "",
                      r.result.get("groove_fill_fraction", "") if r.ok else "", _bed(r),
                      ref / (p.get("wheel_speed_rpm", 47.85) / 60.0) / (1e3 * p.get("density_seed", 1083.0) *
                                                                      FD.groove_volume_per_rev(FD.check(p)))])
-    h = ("Run", "Speed (r/min)", "r_w (mm)", "z_w", "Ours (g/s)", "Paper 2 (g/s)", "Source", "Ours / paper",
+    h = ("Run", "Speed (r/min)", "r_w (mm)", "z_w", "Ours (g/s)", "Ours (seeds/s)", "Seed mass (mg)",
+         "Paper 2 (g/s)", "Source", "Ours / paper",
          "Seeds per groove", "Groove fill (mass / (rho V_groove))", "Bed solid fraction in the box",
          "Paper 2's implied groove fill")
     tables.write_table(Path(out) / "comparison", h, rows, "Our metering rate against paper 2 (EDEM)",
-                       formats={j: (lambda v: v if isinstance(v, str) else f"{v:.4g}") for j in (1, 4, 5, 7, 8, 9, 10, 11)})
+                       formats={j: (lambda v: v if isinstance(v, str) else f"{v:.4g}") for j in (1, 4, 5, 6, 7, 9, 10, 11, 12, 13)})
     return rows
 
 

@@ -110,4 +110,4 @@ def test_runs_csv_feeds_the_doe_analysis(tmp_path):
     comp = metering.comparison(tmp_path, runs, results)
     assert sorted({round(c[1], 2) for c in comp}) == [24.25, 38.17, 55.67]
     assert len(comp) == 3 * spec.replicates
-    assert comp[0][7] == pytest.approx(0.08 * 24.25 / 2.02)
+    assert comp[0][9] == pytest.approx(0.08 * 24.25 / 2.02)       # ours / paper (after seeds/s, seed mass)
