@@ -38,12 +38,15 @@ help:
 setup:
 	@./scripts/setup.sh
 
+setup-test:
+	@./scripts/setup.sh test
+
 # Results must not depend on the machine's numeric kernel (issue 27): the whole suite runs under one OpenBLAS
 # kernel and the analysis-only tests again under a second, older one, whatever the host sets. On this
 # project's machines (AMD EPYC) the two gave different SLSQP paths; a test that differs beyond its tolerance fails.
 KERNEL_A := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo Haswell || (grep -qw avx /proc/cpuinfo 2>/dev/null && echo Sandybridge || echo Nehalem))
 KERNEL_B := Prescott
-test: setup
+test: setup-test
 	OPENBLAS_CORETYPE=$(KERNEL_A) $(PYTEST) -q --durations=15 tests
 	@echo "make test: the analysis-only tests again under a second numeric kernel (OPENBLAS_CORETYPE=$(KERNEL_B))"
 	OPENBLAS_CORETYPE=$(KERNEL_B) $(PYTEST) -q -m "not yade" tests
@@ -53,11 +56,11 @@ mutation-check: setup
 	$(PY) scripts/mutation_check.py
 
 # analysis-only tests (no YADE runs), for quick iteration
-test-fast: setup
+test-fast: setup-test
 	$(PYTEST) -q tests -m "not yade"
 
 # the real-YADE tests without the four slow ones (each minutes): the physics checks in a few minutes
-test-yade-quick: setup
+test-yade-quick: setup-test
 	$(PYTEST) -q tests -m "yade and not slow"
 
 geometry: setup
@@ -177,7 +180,7 @@ gap-validate: setup
 	$(PY) -m seeddem.gap.cli --jobs $(JOBS) validate $(if $(TRUTH_DIR),--truth-dir $(TRUTH_DIR)) $(if $(OUT),--out $(OUT))
 
 demo: setup
-	$(PY) -m seeddem.demo --out results/demo
+	$(PY) -m seeddem.demo --out results/demo $(if $(FULL),--full)
 
 clean:
 	rm -rf results/demo .pytest_cache

@@ -1,13 +1,16 @@
-"""`make demo`: the main job on embedded defaults, written to results/demo/report.md.
+"""`make demo`: the main job on embedded defaults, written to results/demo/report.md and report.html.
 
-Sections (each a real computation, none read from a cache of results):
- 1. seed models: meshes, clump templates and their shape fidelity (pictures);
- 2. the papers' own tables analysed by the study tools (PB, Box-Behnken, L4, speed lines);
- 3. the cylinder lift at `quick` fidelity with paper 1's calibrated parameters, 3 fills, against
-    the physical 25.25 +- 0.49 deg;
- 4. the fluted-wheel seed meter at `quick` fidelity at paper 2's operating point (r_w 3 mm, z_w 20,
-    47.85 r/min) against its 3.79 g/s (--skip-metering leaves it out).
-    python -m seeddem.demo [--out results/demo] [--fidelity quick] [--fills 3] [--jobs 2]
+The default is fast (about 3 minutes on this 2-core machine, idle; it says so first):
+ 1. seed models: the committed shape-fidelity report of geometry/ (pictures);
+ 2. the papers' own tables analysed by the study tools (PB, Box-Behnken, L4, supplementary);
+ 3. the cylinder lift, live at `smoke` (2 fills), then at paper 1's scale from the archives: every archived
+    lift study with paper 1's calibrated parameters, quoted with the code version and date that made it, and
+    the three readings (image, surface, digital angle ruler) of its piles;
+ 4. the fluted-wheel meter, live at `smoke`, at paper 2's operating point (r_w 3 mm, z_w 20, 47.85 r/min);
+ 5. the sim-to-real gap diagnosis on the physical data: from its archive when one is committed, else the
+    command that makes it (it runs an hour of simulations: `--full` runs it).
+``--full``: sections 3 and 4 live at `quick` (3 fills; about an hour) and section 5 live.
+    python -m seeddem.demo [--out results/demo] [--full] [--fidelity T] [--fills N] [--jobs 2]
 """
 import argparse
 import os
@@ -24,16 +27,20 @@ def _rel(p, out):
     return os.path.relpath(p, out)
 
 
-def section_geometry(out):
-    from .cli_geometry import build_papers
-    gdir = out / "geometry"
-    outs = build_papers(gdir, 1083.0, 0.3e-3)
-    outs.write()
+def section_geometry(out, build=False):
+    """The seed models: the committed geometry/ report (``build``: rebuilt into the demo's directory)."""
+    from . import PROJECT_ROOT
+    if build:
+        from .cli_geometry import build_papers
+        gdir = out / "geometry"
+        build_papers(gdir, 1083.0, 0.3e-3).write()
+    else:
+        gdir = PROJECT_ROOT / "geometry"
     lines = ["## 1. Seed models", "",
              "Paper 1's bipyramid (5.50 mm joint face, apexes 4.22 / 1.31 mm) and paper 2's seed "
              "(6.35 × 4.12 × 3.90 mm), filled with spheres two ways: `paper` (0.3 mm fill, radii "
              "doubled, as paper 1's EDEM particle factory) and `fit` (N spheres optimised to the mesh). "
-             "In YADE every clump gets the mesh's mass (1083 kg/m³ × volume) and inertia.", ""]
+             "The clump mass follows `mass_basis` (the lift's default: the sphere union's, as EDEM).", ""]
     # the report's headings one level down, under this section
     lines += ["##" + l if l.startswith("#") else l
               for l in (gdir / "report" / "fidelity.md").read_text().splitlines()]
@@ -71,6 +78,79 @@ def section_lift(out, fidelity, fills, jobs):
     lines += ["", f"(section wall time {time.time() - t0:.0f} s)"]
     return lines
 
+
+
+def archived_lift_studies(archive_root):
+    """{(archive, study): {n, tier, rolling_model, code_versions, dates, piles}} of every archived lift study
+    run with paper 1's calibrated parameters (seed-seed mus 0.510, seed-steel mur 0.053): records of the code
+    version that made them, quoted as such, never restored into a fit."""
+    import json
+    from .lift import PAPER1_CALIBRATED
+    out = {}
+    for rj in sorted(Path(archive_root).glob("*/*/run.json")):
+        rec = json.loads(rj.read_text())
+        p = rec.get("params", {})
+        if rec.get("script") != "cylinder_lift.py" or any(
+                abs(float(p.get(k, -1)) - PAPER1_CALIBRATED[k]) > 1e-9 for k in ("mus_seed_seed", "mur_seed_wall",
+                                                                                   "e_seed_wall")):
+            continue
+        res_path = rj.parent / "result.json"
+        if not res_path.exists():
+            continue
+        res = json.loads(res_path.read_text())
+        setting = json.dumps({k: v for k, v in p.items() if k not in ("seed", "description", "output")},
+                             sort_keys=True, default=str)
+        for study, _name in rec.get("used_by", []):
+            key = (rj.parent.parent.name, study, setting)      # one row per setting (a sweep has several)
+            g = out.setdefault(key, {"tier": rec.get("tier"), "rolling_model": p.get("rolling_model", "epsd"),
+                                     "template": Path(p.get("template", "")).stem,
+                                     "modulus_scale": p.get("modulus_scale"), "code_versions": set(),
+                                     "dates": set(), "image": [], "surface": [], "piles": [], "seeds": []})
+            g["code_versions"].add(rec.get("code_version", "?"))
+            g["dates"].add(time.strftime("%Y-%m-%d", time.gmtime(rec.get("finished_at") or 0)))
+            g["image"].append(res["repose_angle_deg"])
+            g["surface"].append(res["repose_angle_surface_deg"])
+            g["seeds"].append(res.get("n_seeds_in", 0))
+            g["piles"].extend(sorted(rj.parent.glob("*_pile.csv"))[:1])
+    return out
+
+
+def section_archived_lift(out):
+    """Paper 1's calibrated parameters at the archived tiers, with the three readings of each pile."""
+    from . import PROJECT_ROOT
+    from .angle_ruler import measure_ruler
+    from .angle_cli import read_pile_csv
+    from .lift import PHYSICAL_MEAN, PHYSICAL_SD, mean_sd
+    studies = archived_lift_studies(PROJECT_ROOT / "archive")
+    lines = ["", "### At the archived tiers (records, with the code version that made them)", "",
+             f"Paper 1: EDEM 25.39°, physical {PHYSICAL_MEAN:.2f} ± {PHYSICAL_SD:.2f}° (five trials, "
+             "digital angle ruler). Each row is one archived study at paper 1's calibrated parameters; "
+             "`make restore` re-enters a study only where today's code would make the same runs.", "",
+             "| archive / study | tier | seeds | template | modulus × | rolling model | fills | image (°) | "
+             "surface (°) | ruler (°) | code version | made |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def pm(m, sd, n):
+        return f"{m:.2f} ± {sd:.2f}" if n > 1 else f"{m:.2f}"
+
+    for (arch, study, _), g in sorted(studies.items(), key=lambda kv: (sum(kv[1]["seeds"]) / len(kv[1]["seeds"]),
+                                                                        kv[0])):
+        ruler = []
+        for f in g["piles"]:
+            try:
+                ruler.append(measure_ruler(read_pile_csv(f))["repose_angle_ruler_deg"])
+            except (ValueError, InputError):
+                pass
+        (im, isd), (sm, ssd), (rm, rsd) = mean_sd(g["image"]), mean_sd(g["surface"]), mean_sd(ruler)
+        n = len(g["image"])
+        lines.append(f"| {arch} / {Path(study).name} | {g['tier']} | {sum(g['seeds']) / n:.0f} | {g['template']} | "
+                     f"{g['modulus_scale']:g} | {g['rolling_model']} | {n} | {pm(im, isd, n)} | {pm(sm, ssd, n)} | "
+                     f"{pm(rm, rsd, len(ruler))} | {', '.join(sorted(g['code_versions']))} | "
+                     f"{', '.join(sorted(g['dates']))} |")
+    if not studies:
+        lines.append("| (no archived lift study at paper 1's parameters) |" + " |" * 11)
+    lines += ["", "Mean ± sd over fills. The full-cone tier (`make lift FIDELITY=full_cone`, paper 1's own scale) "
+                  "appears here once its runs are archived (`archive/lift-full-cone`)."]
+    return lines
 
 
 def _f3(v):
@@ -111,54 +191,84 @@ def section_metering(out, fidelity):
               "`make metering-supplementary`, `make metering-speed`)"]
     return lines
 
-def section_gap(out, jobs):
-    """Issue 6: the sim-to-real gap diagnosis on the embedded physical data, both ways round (smoke model;
-    runs cached in results/gap/_runs)."""
-    from .gap import realcase
+def section_gap(out, jobs, live=False):
+    """The sim-to-real gap diagnosis on the embedded physical data: live (``live``; an hour of smoke runs,
+    cached in results/gap/_runs), else the archived report when one is committed."""
+    from . import PROJECT_ROOT
     t0 = time.time()
-    lines = ["", "## 5. Sim-to-real gap diagnosis on the physical data (smoke model)", "",
-             "Paper 2's sliding angles and restitution per material and paper 1's five repose trials; model "
-             "`per_material` (seed-seed and per-material seed-wall friction and restitution), candidate effects "
-             "`rolling_resistance`, `shape`, `size_dispersion`, `moisture_cohesion`, `wall_friction`.", ""]
-    lines += realcase.run(out / "gap", jobs=1)
-    lines += ["", f"(section wall time {time.time() - t0:.0f} s)"]
+    lines = ["", "## 5. Sim-to-real gap diagnosis on the physical data", ""]
+    if live:
+        from .gap import realcase
+        lines += ["Paper 2's sliding angles and restitution per material and paper 1's five repose trials; model "
+                  "`per_material`, candidate effects `rolling_resistance`, `shape`, `size_dispersion`, "
+                  "`moisture_cohesion`, `wall_friction` (smoke model).", ""]
+        lines += realcase.run(out / "gap", jobs=1)
+        lines += ["", f"(section wall time {time.time() - t0:.0f} s)"]
+        return lines
+    reports = sorted((PROJECT_ROOT / "archive").glob("gap-*/report.md"))
+    if reports:
+        lines += [f"From `{_rel(reports[-1], PROJECT_ROOT)}` (a record of the code version named in it):", ""]
+        lines += ["##" + l if l.startswith("#") else l for l in reports[-1].read_text().splitlines()]
+    else:
+        lines += ["No real-data gap report is archived yet. `make gap DATA=seeddem/gap/data/physical.json "
+                  "MODEL=per_material HOLDOUT=lift` makes one (about an hour of smoke simulations on this machine); "
+                  "`make demo FULL=1` runs it here."]
     return lines
+
+
+FAST_EXPECTED_S = 240      # the fast demo on this 2-core machine, idle (measured: docs/VALIDATION.md)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="results/demo")
-    ap.add_argument("--fidelity", default="quick", choices=TIERS)
-    ap.add_argument("--fills", type=int, default=3)
+    ap.add_argument("--full", action="store_true", help="the lift and meter live at quick, the gap diagnosis live "
+                                                        "(about an hour and a half)")
+    ap.add_argument("--fidelity", default=None, choices=TIERS, help="tier of the live runs (default smoke; --full quick)")
+    ap.add_argument("--fills", type=int, default=None, help="live lift fills (default 2; --full 3)")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--skip-lift", action="store_true", help="only the seconds-long sections")
-    ap.add_argument("--skip-metering", action="store_true", help="no fluted-wheel run")
-    ap.add_argument("--skip-gap", action="store_true", help="no gap diagnosis (issue 6)")
+    ap.add_argument("--build-geometry", action="store_true", help="rebuild the seed models instead of showing "
+                                                                 "the committed report")
+    ap.add_argument("--skip-lift", action="store_true", help="no live lift")
+    ap.add_argument("--skip-metering", action="store_true", help="no live fluted-wheel run")
     a = ap.parse_args(argv)
+    fidelity = a.fidelity or ("quick" if a.full else "smoke")
+    fills = a.fills or (3 if a.full else 2)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    expected = "about 90 minutes" if a.full else f"about {FAST_EXPECTED_S // 60} minutes"
+    print(f"demo: expected duration {expected} on a 2-core machine with nothing else running "
+          f"({'--full' if a.full else 'fast default; --full for the quick-tier runs and the live gap diagnosis'})",
+          file=sys.stderr, flush=True)
     t0 = time.time()
     try:
         lines = ["# seeddem demo", ""]
         print("demo: seed models ...", file=sys.stderr, flush=True)
-        lines += section_geometry(out)
+        lines += section_geometry(out, build=a.build_geometry)
         print("demo: paper tables ...", file=sys.stderr, flush=True)
         lines += section_paper_tables(out)
         if not a.skip_lift:
-            print(f"demo: cylinder lift, {a.fills} fills at {a.fidelity} ...", file=sys.stderr, flush=True)
-            lines += section_lift(out, a.fidelity, a.fills, a.jobs)
+            print(f"demo: cylinder lift, {fills} fills at {fidelity} ...", file=sys.stderr, flush=True)
+            lines += section_lift(out, fidelity, fills, a.jobs)
+        else:
+            lines += ["", "## 3. Cylinder lift, paper 1's calibrated parameters"]
+        print("demo: archived lift studies ...", file=sys.stderr, flush=True)
+        lines += section_archived_lift(out)
         if not a.skip_metering:
-            print(f"demo: fluted-wheel meter at {a.fidelity} ...", file=sys.stderr, flush=True)
-            lines += section_metering(out, a.fidelity)
-        if not a.skip_gap:
-            print("demo: sim-to-real gap diagnosis on the physical data ...", file=sys.stderr, flush=True)
-            lines += section_gap(out, a.jobs)
-        lines += ["", f"Total demo wall time: {time.time() - t0:.0f} s.", ""]
+            print(f"demo: fluted-wheel meter at {fidelity} ...", file=sys.stderr, flush=True)
+            lines += section_metering(out, fidelity)
+        print("demo: sim-to-real gap diagnosis ...", file=sys.stderr, flush=True)
+        lines += section_gap(out, a.jobs, live=a.full)
+        lines += ["", f"Total demo wall time: {time.time() - t0:.0f} s (expected {expected}).", ""]
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    report = atomic_write_text(out / "report.md", "\n".join(lines))
+    from .report_html import to_html
+    md = "\n".join(lines)
+    report = atomic_write_text(out / "report.md", md)
+    page = atomic_write_text(out / "report.html", to_html(md, out, title="seeddem demo"))
     print(report)
+    print(f"demo: done in {time.time() - t0:.0f} s; open {page.resolve()} in a browser", file=sys.stderr)
     return 0
 
 
