@@ -63,8 +63,9 @@ test-fast: setup-test
 test-yade-quick: setup-test
 	$(PYTEST) -q tests -m "yade and not slow"
 
+# the papers' seeds into geometry/; STL=your.stl [N=8 UNITS=mm OUT=dir]: your own seed's clump template
 geometry: setup
-	$(PY) -m seeddem.cli_geometry build --out geometry
+	$(PY) -m seeddem.cli_geometry build --out $(or $(OUT),geometry) $(if $(STL),--stl $(STL) --n $(or $(N),8) --units $(or $(UNITS),mm))
 
 angle: setup
 	@test -n "$(PILE)" || { echo "usage: make angle PILE=path/to/pile.csv [OUT=dir]"; exit 2; }
