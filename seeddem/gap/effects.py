@@ -67,7 +67,11 @@ EXPERIMENTS = {
         defaults={'wall_material': 'steel'},
         observables={
             'repose_angle_deg': dict(range=(0.0, 90.0), unit='deg', read=lambda r: r['repose_angle_deg'],
-                                     doc="paper 1's side-view image estimator (mean of 4 views)"),
+                                     doc="paper 1's side-view image estimator (mean of 4 views): how paper 1 "
+                                         "read its simulated piles"),
+            'repose_angle_ruler_deg': dict(range=(0.0, 90.0), unit='deg', read=lambda r: _ruler(r),
+                                           doc="the digital angle ruler, emulated on the pile file "
+                                               "(seeddem/angle_ruler.py): how paper 1 read its physical piles"),
             'repose_angle_surface_deg': dict(range=(0.0, 90.0), unit='deg',
                                              read=lambda r: r['repose_angle_surface_deg'],
                                              doc='3-D cone fit to the height map (less scatter at smoke)'),
@@ -77,6 +81,15 @@ EXPERIMENTS = {
                                    doc='pile base radius'),
         }),
 }
+
+def _ruler(result):
+    """The ruler reading of a lift result's pile file (computed once per result, kept in it)."""
+    if 'repose_angle_ruler_deg' not in result:
+        from ..angle_cli import read_pile_csv
+        from ..angle_ruler import measure_ruler
+        result['repose_angle_ruler_deg'] = measure_ruler(read_pile_csv(result['pile_csv']))['repose_angle_ruler_deg']
+    return result['repose_angle_ruler_deg']
+
 
 SINGLE_SCENES = ('single_incline.py', 'single_drop.py')
 #: scenes where replicate r at two settings are NOT common random numbers: a fill is chaotic, so seed 1 at a

@@ -48,10 +48,11 @@ def document():
                         "note": "paper 1 lifted the cone at 0.02 m/s; lift speed is not a condition here, so the "
                                 "model lifts at its fidelity tier's speed (smoke: 0.05 m/s).",
                         "points": [{"id": "steel", "conditions": {"wall_material": "steel"},
-                                    "observables": {"repose_angle_deg": {
+                                    "observables": {"repose_angle_ruler_deg": {
                                         "values": list(pd.PHYSICAL_REPOSE_TRIALS_DEG),
-                                        "source": "paper 1: five trials (mean %s, sd %s deg), side-view image "
-                                                  "method" % (pd.PHYSICAL_REPOSE_MEAN_DEG,
+                                        "source": "paper 1: five trials (mean %s, sd %s deg), digital angle "
+                                                  "ruler: the two repose angles 180 deg apart, averaged (the "
+                                                  "simulated piles were read by image processing)" % (pd.PHYSICAL_REPOSE_MEAN_DEG,
                                                               pd.PHYSICAL_REPOSE_SD_DEG)}}}]}}}
     parse(doc)
     return doc
