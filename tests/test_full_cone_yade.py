@@ -15,7 +15,7 @@ from seeddem.runner import run_scene
 @pytest.mark.slow
 def test_the_full_cone_tier_builds_and_checkpoints_at_scale(tmp_path):
     r = run_scene("cylinder_lift.py", {"fidelity": "full_cone", "seed": 1, "checkpoint_every_sim_s": 0.01,
-                                       "max_wall_s": 150}, tmp_path, timeout=900)
+                                       "max_wall_s": 60}, tmp_path, timeout=900)
     assert not r.ok and r.reason.startswith("timeout: wall time above max_wall_s"), r.reason
     log = (tmp_path / "yade.log").read_text()
     assert "cylinder_lift: 8000 seeds of 4 spheres" in log
