@@ -84,7 +84,7 @@ CASES = [
     ("non_integer_count", "fractional seed count", '`{"n_seeds": 250.5}` (cylinder_lift)',
      lambda d: V.check_params(LIFT, {"n_seeds": 250.5}), "an integer"),
     ("unknown_tier", "unknown fidelity tier", '`{"fidelity": "smok"}`',
-     lambda d: V.check_params(DROP, {"fidelity": "smok"}), "one of 'smoke', 'quick', 'paper'"),
+     lambda d: V.check_params(DROP, {"fidelity": "smok"}), "one of 'smoke', 'quick', 'full_cone', 'paper'"),
     ("unknown_law", "unknown contact law", '`{"law": "hertz"}`',
      lambda d: V.check_params(DROP, {"law": "hertz"}), "one of 'hertz_mindlin', 'linear'"),
     ("string_number", "a number given as a string", '`{"mus_seed_seed": "0.5"}`',
