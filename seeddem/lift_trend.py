@@ -1,7 +1,8 @@
-"""`make lift-trend`: does the repose angle rise with seed-seed friction and seed-steel rolling friction?
+"""`make lift-trend`: does the repose angle rise with seed-seed friction and with rolling friction?
 
-Three levels of each (mus seed-seed 0.2 / 0.5 / 0.8 at mur seed-steel 0.05; mur seed-steel
-0 / 0.05 / 0.15 at mus 0.5; the centre shared), several random fills each, at a tier (smoke by
+Three levels of each sweep (mus seed-seed 0.2 / 0.5 / 0.8; mur seed-steel 0 / 0.05 / 0.15; mur seed-seed
+0 / 0.01 / 0.2), the others at the centre (mus 0.5, mur seed-steel 0.05, mur seed-seed 0.01, the rest paper
+1's calibrated values; the centre shared by the sweeps), several random fills each, at a tier (smoke by
 default). Writes results/lift-trend/<tier>/trend.csv, trend.md and trend.png; the summary says
 whether each sweep's means increase strictly, and by how much relative to the fill-to-fill sd.
 """
@@ -14,21 +15,31 @@ from .lift import PAPER1_CALIBRATED, mean_sd
 from .study import run_study
 from .runner import TIERS
 
-SWEEPS = {"mus_seed_seed": (0.2, 0.5, 0.8), "mur_seed_wall": (0.0, 0.05, 0.15)}
-CENTRE = {"mus_seed_seed": 0.5, "mur_seed_wall": 0.05}
+SWEEPS = {"mus_seed_seed": (0.2, 0.5, 0.8), "mur_seed_wall": (0.0, 0.05, 0.15), "mur_seed_seed": (0.0, 0.01, 0.2)}
+CENTRE = {"mus_seed_seed": 0.5, "mur_seed_wall": 0.05, "mur_seed_seed": 0.01}
+_SHORT = {"mus_seed_seed": "mus", "mur_seed_wall": "murw", "mur_seed_seed": "murs"}
+
+
+def setting(name, v):
+    """The parameters of one level: the centre with ``name`` at ``v``."""
+    return dict(CENTRE, **{name: v})
+
+
+def label(p):
+    """Run-name stem of a setting: every swept parameter with its value (mus0.50_murw0.050_murs0.010)."""
+    return "_".join(f"{_SHORT.get(k, k)}{p[k]:.{2 if k == 'mus_seed_seed' else 3}f}" for k in CENTRE)
 
 
 def trend_runs(fidelity, fills):
     settings = {}
     for name, levels in SWEEPS.items():
         for v in levels:
-            p = dict(CENTRE, **{name: v})
-            settings[(p["mus_seed_seed"], p["mur_seed_wall"])] = p
+            p = setting(name, v)
+            settings[label(p)] = p
     runs = []
-    for (mus, mur), p in sorted(settings.items()):
+    for key, p in sorted(settings.items()):
         for k in range(1, fills + 1):
-            runs.append((f"mus{mus:.2f}_mur{mur:.3f}_fill{k}",
-                         dict(PAPER1_CALIBRATED, **p, fidelity=fidelity, seed=k)))
+            runs.append((f"{key}_fill{k}", dict(PAPER1_CALIBRATED, **p, fidelity=fidelity, seed=k)))
     return runs
 
 
@@ -36,8 +47,7 @@ def sweep_table(results, fills):
     rows = []
     for name, levels in SWEEPS.items():
         for v in levels:
-            p = dict(CENTRE, **{name: v})
-            key = f"mus{p['mus_seed_seed']:.2f}_mur{p['mur_seed_wall']:.3f}"
+            key = label(setting(name, v))
             rs = [results[f"{key}_fill{k}"] for k in range(1, fills + 1)]
             ok = [r.result for r in rs if r.ok]
             img = [r["repose_angle_deg"] for r in ok]
@@ -107,7 +117,8 @@ def _plot(rows, path, fidelity):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, axes = plt.subplots(1, len(SWEEPS), figsize=(4.5 * len(SWEEPS), 3.6), squeeze=False)
+    axes = axes[0]
     for ax, name in zip(axes, SWEEPS):
         sub = [r for r in rows if r["sweep"] == name]
         for est, mk in (("image", "o"), ("surface", "s")):

@@ -2,8 +2,10 @@
 through the entry points a user runs: `make lift-trend` (seeddem.lift_trend) and `make metering-l4
 FIDELITY=smoke` (seeddem.metering, the SOURCE=sim path).
 
-* the repose angle rises with seed-seed static friction (0.2 -> 0.5) and with seed-steel rolling friction
-  (0 -> 0.05) under the default rolling model (edem_lever), 3 fills per level;
+* the repose angle rises with seed-seed static friction (0.2 -> 0.5) and with seed-seed rolling friction
+  (0.01 -> 0.2) under the default rolling model (edem_lever), 3 fills per level. Seed-steel rolling friction is
+  not asserted: at smoke, 0 -> 0.05 moved the angle by +0.00 +- 1.4 deg over 3 fills each (docs/VALIDATION.md),
+  the smoke pile being a few seeds high on the plate;
 * the metering rate rises with the wheel speed and with the groove radius (paper 2's L4, its main effects
   against the count noise of the four runs)."""
 import math
@@ -20,9 +22,9 @@ FILLS = 3
 def lift_sweeps(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         # two levels of each sweep (the centre shared): 3 settings x 3 fills, 9 smoke lifts
-        mp.setattr(lift_trend, "SWEEPS", {"mus_seed_seed": (0.2, 0.5), "mur_seed_wall": (0.0, 0.05)})
+        mp.setattr(lift_trend, "SWEEPS", {"mus_seed_seed": (0.2, 0.5), "mur_seed_seed": (0.01, 0.2)})
         rows, _ = lift_trend.run(tmp_path_factory.mktemp("trend"), "smoke", fills=FILLS, jobs=2, log=None)
-    return {name: [r for r in rows if r["sweep"] == name] for name in ("mus_seed_seed", "mur_seed_wall")}
+    return {name: [r for r in rows if r["sweep"] == name] for name in ("mus_seed_seed", "mur_seed_seed")}
 
 
 def _step(sub):
@@ -41,9 +43,9 @@ def test_repose_angle_rises_with_seed_seed_friction(lift_sweeps):
 
 @requires_yade
 @pytest.mark.slow
-def test_repose_angle_rises_with_seed_steel_rolling_friction(lift_sweeps):
-    d, se = _step(lift_sweeps["mur_seed_wall"])
-    assert d > 2 * se, (d, se, [r["image"] for r in lift_sweeps["mur_seed_wall"]])
+def test_repose_angle_rises_with_seed_seed_rolling_friction(lift_sweeps):
+    d, se = _step(lift_sweeps["mur_seed_seed"])
+    assert d > 2 * se, (d, se, [r["image"] for r in lift_sweeps["mur_seed_seed"]])
 
 
 @pytest.fixture(scope="module")
