@@ -5,12 +5,13 @@ candidate effects. The withheld effect here is `shape` (the "real" seed is one s
 clump): it must be ranked first and the held-out gap must shrink by half; the null case must report no
 significant gap. About 6 min on the shared 2-core machine (measured 364-381 s under load).
 """
+import json
 import time
 
 import pytest
 
 from conftest import requires_yade
-from seeddem.gap import report, synth
+from seeddem.gap import cli, report, synth
 from seeddem.gap.data import parse
 from seeddem.gap.simulate import Simulator
 
@@ -27,9 +28,26 @@ def _truth(name, effects, seed):
 @pytest.mark.slow          # minutes of real YADE: make test-yade-quick leaves it out
 def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     t0 = time.time()
-    sim = Simulator(tmp_path / 'runs', jobs=1, timeout=600, log=None)
+    cache = tmp_path / 'runs'
+    # the null case through the command line, as `make gap-synth` and `make gap` run it
+    truth = tmp_path / 'ci_null.toml'
+    T = _truth('ci_null', {}, 21)
+    truth.write_text('name = "ci_null"\ndesign = "ci"\nmodel = "tied"\nseed = 21\n'
+                     '[baseline]\nmus = 0.50\ne = 0.45\n[replicates]\nincline = 1\ndrop = 1\n'
+                     '[noise]\nsliding_angle_deg = 0.5\nrestitution = 0.015\n')
+    loaded = synth.load_truth(truth)                                    # the same truth as _truth() gives
+    assert {k: loaded[k] for k in ('baseline', 'replicates', 'noise', 'seed')} == \
+        {k: T[k] for k in ('baseline', 'replicates', 'noise', 'seed')}
+    assert cli.main(['--cache', str(cache), 'synth', str(truth), str(tmp_path / 'ci_null.json')]) == 0
+    assert cli.main(['--cache', str(cache), 'diagnose', str(tmp_path / 'ci_null.json'), '--model', 'tied',
+                     '--effects', ','.join(EFFECTS), '--out', str(tmp_path / 'ci_null')]) == 0
+    null = json.loads((tmp_path / 'ci_null' / 'diagnosis.json').read_text())
+    assert (tmp_path / 'ci_null' / 'report.md').exists()
+    assert null['verdict'] == 'no significant gap', null['verdict']
+    # the shape case through the library
+    sim = Simulator(cache, jobs=1, timeout=600, log=None)
     out = {}
-    for name, effects, seed in (('ci_null', {}, 21), ('ci_shape', {'shape': 1}, 22)):
+    for name, effects, seed in (('ci_shape', {'shape': 1}, 22),):
         doc = synth.synthesize(_truth(name, effects, seed), sim)
         n, rows = parse(doc)
         res = report.analyse(rows, 'tied', sim, effects=EFFECTS)
@@ -37,7 +55,6 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
         out[name] = res
         assert (tmp_path / n / 'report.md').exists()
     assert not sim.failures, sim.failures
-    assert out['ci_null']['verdict'] == 'no significant gap', out['ci_null']['verdict']
     sh = out['ci_shape']
     # three observables and two baseline parameters leave one dof: the shape signature is mostly absorbed
     # by mu_s and e, and the chi2 may stay below the gap threshold (measured 2026-12-13: "no significant gap",
