@@ -3,7 +3,7 @@ through the entry points a user runs: `make lift-trend` (seeddem.lift_trend) and
 FIDELITY=smoke` (seeddem.metering, the SOURCE=sim path).
 
 * the repose angle rises with seed-seed static friction (0.2 -> 0.5) and with seed-seed rolling friction
-  (0.01 -> 0.2) under the default rolling model (edem_lever), 3 fills per level. Seed-steel rolling friction is
+  (0 -> 0.2) under the default rolling model (edem_lever), 3 fills per level. Seed-steel rolling friction is
   not asserted: at smoke, 0 -> 0.05 moved the angle by +0.00 +- 1.4 deg over 3 fills each (docs/VALIDATION.md),
   the smoke pile being a few seeds high on the plate;
 * the metering rate rises with the wheel speed and with the groove radius (paper 2's L4, its main effects
@@ -20,11 +20,19 @@ FILLS = 3
 
 @pytest.fixture(scope="module")
 def lift_sweeps(tmp_path_factory):
-    with pytest.MonkeyPatch.context() as mp:
-        # two levels of each sweep (the centre shared): 3 settings x 3 fills, 9 smoke lifts
-        mp.setattr(lift_trend, "SWEEPS", {"mus_seed_seed": (0.2, 0.5), "mur_seed_seed": (0.01, 0.2)})
-        rows, _ = lift_trend.run(tmp_path_factory.mktemp("trend"), "smoke", fills=FILLS, jobs=2, log=None)
-    return {name: [r for r in rows if r["sweep"] == name] for name in ("mus_seed_seed", "mur_seed_seed")}
+    """Two levels per sweep, 3 fills each: mus 0.2 / 0.5 (seed-steel mur 0.05, seed-seed mur 0.01), and seed-seed
+    mur 0 / 0.2 at paper 1's calibrated point (mus 0.5, seed-steel mur 0.053). 0.01 -> 0.2 at the first centre
+    gave +3.57 deg, only 1.7 se: a 3-fill level's sd reached 2.9 deg (docs/VALIDATION.md, 2026-12-22)."""
+    out = {}
+    for name, levels, centre in (
+            ("mus_seed_seed", (0.2, 0.5), {"mus_seed_seed": 0.5, "mur_seed_wall": 0.05, "mur_seed_seed": 0.01}),
+            ("mur_seed_seed", (0.0, 0.2), {"mus_seed_seed": 0.5, "mur_seed_wall": 0.053, "mur_seed_seed": 0.0})):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(lift_trend, "SWEEPS", {name: levels})
+            mp.setattr(lift_trend, "CENTRE", centre)
+            rows, _ = lift_trend.run(tmp_path_factory.mktemp("trend"), "smoke", fills=FILLS, jobs=2, log=None)
+        out[name] = [r for r in rows if r["sweep"] == name]
+    return out
 
 
 def _step(sub):
