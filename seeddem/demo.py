@@ -216,7 +216,7 @@ def section_gap(out, jobs, live=False):
     return lines
 
 
-FAST_EXPECTED_S = 240      # the fast demo on this 2-core machine, idle (measured: docs/VALIDATION.md)
+FAST_EXPECTED_S = 240      # the fast demo on a 2-core machine: measured 233 s on a fresh clone beside 2 YADE jobs (README)
 
 
 def main(argv=None):
