@@ -56,11 +56,12 @@ def read_pile(res_path, pile_path):
         ruler = measure_ruler(S[:, :4])["repose_angle_ruler_deg"]
     except ValueError:
         ruler = float("nan")
+    rec = Path(res_path).parent / "run.json"           # an archived run: the code version that made it
+    code = json.loads(rec.read_text()).get("code_version", "") if rec.exists() else ""
     return {"run": str(Path(res_path).parent), "tier": p.get("fidelity"), "n_seeds": p.get("n_seeds"),
             "seeds_in_pile": res.get("n_seeds_in", 0) - res.get("n_seeds_lost", 0),
             "image": res["repose_angle_deg"], "surface": res["repose_angle_surface_deg"], "ruler": ruler,
-            "code_version": Path(res_path).parent.joinpath("run.json").exists()
-            and json.loads(Path(res_path).parent.joinpath("run.json").read_text()).get("code_version", "")}
+            "code_version": code}
 
 
 def paired(d):
