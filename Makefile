@@ -65,18 +65,18 @@ test-yade-quick: setup-test
 
 # the papers' seeds into geometry/; STL=your.stl [N=8 UNITS=mm OUT=dir]: your own seed's clump template
 geometry: setup
-	$(PY) -m seeddem.cli_geometry build --out $(or $(OUT),geometry) $(if $(STL),--stl $(STL) --n $(or $(N),8) --units $(or $(UNITS),mm))
+	$(PY) -m seeddem.geometry.cli build --out $(or $(OUT),geometry) $(if $(STL),--stl $(STL) --n $(or $(N),8) --units $(or $(UNITS),mm))
 
 angle: setup
 	@test -n "$(PILE)" || { echo "usage: make angle PILE=path/to/pile.csv [OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.angle_cli $(PILE) --out $(or $(OUT),$(dir $(PILE))angle)
+	$(PY) -m seeddem.angle.measure $(PILE) --out $(or $(OUT),$(dir $(PILE))angle)
 
 FILLS ?= 3
 lift: setup
-	$(PY) -m seeddem.lift $(if $(CARD),$(if $(filter command line,$(origin FIDELITY)),--fidelity $(FIDELITY)),--fidelity $(FIDELITY)) \
+	$(PY) -m seeddem.lift.fills $(if $(CARD),$(if $(filter command line,$(origin FIDELITY)),--fidelity $(FIDELITY)),--fidelity $(FIDELITY)) \
 	  --fills $(FILLS) --jobs $(JOBS) $(if $(PARAMS),--params $(PARAMS)) $(if $(CARD),--card $(CARD)) $(if $(OUT),--out $(OUT))
 
-# Paper 1's calibration workflow (seeddem/calibration.py). Each step writes results/<step>/ and reads the
+# Paper 1's calibration workflow (seeddem/calibration/). Each step writes results/<step>/ and reads the
 # previous step's results/<prev>/step.json; runs already done with the same parameters are reused.
 #   SOURCE=sim (default: simulate) | paper (the paper's own table, seconds) | path/to/runs.csv
 #   SA_PATH=auto (steepest path from the simulated screening) | paper (Table 4's path)
@@ -89,54 +89,54 @@ CAL_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) --path $(SA_
 	$(if $(ALLOW_MISSING),--allow-missing) $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) \
 	$(if $(FACTORS),--factors $(FACTORS)) $(foreach s,$(SET),--set $(s))
 pb steepest bbd optimize validate calibration: setup
-	$(PY) -m seeddem.calibration $@ $(CAL_ARGS)
+	$(PY) -m seeddem.calibration.chain $@ $(CAL_ARGS)
 
-# Adaptive calibration (issue 8, seeddem/adaptive.py): a Gaussian-process surrogate picks each next run;
+# Adaptive calibration (issue 8, seeddem/calibration/adaptive.py): a Gaussian-process surrogate picks each next run;
 # BUDGET = all simulations, validation included (default 8 = 1/4 of paper 1's 34); results/adaptive/
 # FACTORS=designs/adaptive_friction.toml (the search box); REPLICATES=N independent calibrations into OUT/rep01..
 adaptive: setup
-	$(PY) -m seeddem.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
+	$(PY) -m seeddem.calibration.adaptive --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(BUDGET),--budget $(BUDGET)) \
 	  $(if $(FACTORS),--factors $(FACTORS)) $(if $(REPLICATES),--replicates $(REPLICATES)) $(if $(SEED_OFFSET),--seed-offset $(SEED_OFFSET)) \
 	  $(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
 
-# Paper 1's chain and adaptive calibrations side by side at one tier (issue 8, seeddem/compare_calibrations.py):
+# Paper 1's chain and adaptive calibrations side by side at one tier (issue 8, seeddem/calibration/compare.py):
 # simulations, CPU and run wall time summed, answer, validation; OUT/side_by_side.{csv,md,png,json}
 compare-calibrations: setup
 	@test -n "$(CHAIN)" -a -n "$(ADAPTIVE)" || { echo "usage: make compare-calibrations CHAIN=results/calibration-quick ADAPTIVE=\"results/adaptive-quick ...\" [OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.compare_calibrations --chain $(CHAIN) --adaptive $(ADAPTIVE) $(if $(OUT),--out $(OUT))
+	$(PY) -m seeddem.calibration.compare --chain $(CHAIN) --adaptive $(ADAPTIVE) $(if $(OUT),--out $(OUT))
 
-# Fill reuse (issue 8, seeddem/fill_reuse.py): fresh fills against fills reused from the box centre, 4 points;
+# Fill reuse (issue 8, seeddem/calibration/fill_reuse.py): fresh fills against fills reused from the box centre, 4 points;
 # results/fill-reuse/ (FACTORS= the box, default designs/adaptive_friction.toml)
 fill-reuse: setup
-	$(PY) -m seeddem.fill_reuse --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(FACTORS),--factors $(FACTORS)) \
+	$(PY) -m seeddem.calibration.fill_reuse --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(FACTORS),--factors $(FACTORS)) \
 	  $(if $(OUT),--out $(OUT)) $(foreach s,$(SET),--set $(s))
 
-# Fidelity against cost and the lift's scaling (issue 8, seeddem/fidelity_cost.py): one setting of the base
+# Fidelity against cost and the lift's scaling (issue 8, seeddem/lift/fidelity_cost.py): one setting of the base
 # tier varied at a time, 3 fills per level; SWEEPS=spheres,modulus,dt,lift_speed,seeds BASE=quick NO_RUN=1;
 # LEVELS=4000,8000 (one sweep's levels) COST_ONLY=1 FILLS_FC=1: the cost's scaling with one fill per level
 fidelity-cost: setup
-	$(PY) -m seeddem.fidelity_cost --jobs $(JOBS) --base $(or $(BASE),quick) $(if $(SWEEPS),--sweeps $(SWEEPS)) \
+	$(PY) -m seeddem.lift.fidelity_cost --jobs $(JOBS) --base $(or $(BASE),quick) $(if $(SWEEPS),--sweeps $(SWEEPS)) \
 	  $(if $(FILLS_FC),--fills $(FILLS_FC)) $(if $(OUT),--out $(OUT)) $(if $(NO_RUN),--no-run) \
 	  $(if $(LEVELS),--levels $(LEVELS)) $(if $(COST_ONLY),--cost-only)
 
-# Two `make lift` settings side by side, paired by fill seed (seeddem/lift_compare.py): OUT/comparison.{md,csv,json,png}
+# Two `make lift` settings side by side, paired by fill seed (seeddem/lift/compare.py): OUT/comparison.{md,csv,json,png}
 lift-compare: setup
 	@test -n "$(A)" -a -n "$(B)" || { echo "usage: make lift-compare A=results/lift/one B=results/lift/other [OUT=dir LABELS=a,b]"; exit 2; }
-	$(PY) -m seeddem.lift_compare $(A) $(B) $(if $(OUT),--out $(OUT)) $(if $(LABELS),--labels $(LABELS))
+	$(PY) -m seeddem.lift.compare $(A) $(B) $(if $(OUT),--out $(OUT)) $(if $(LABELS),--labels $(LABELS))
 
-# The repose-angle readings side by side on the same piles (seeddem/estimator_spread.py): image, surface and the
+# The repose-angle readings side by side on the same piles (seeddem/angle/spread.py): image, surface and the
 # emulated digital angle ruler of paper 1's physical test, per tier and pile size; FROM = run, study or archive dirs
 estimators: setup
 	@test -n "$(FROM)" || { echo "usage: make estimators FROM=\"archive/lift-rolling-quick results/lift\" [OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.estimator_spread $(FROM) --out $(or $(OUT),results/estimators)
+	$(PY) -m seeddem.angle.spread $(FROM) --out $(or $(OUT),results/estimators)
 
-# each tier's angle against the full cone at the same parameters, with its cost (seeddem/tier_offsets.py)
+# each tier's angle against the full cone at the same parameters, with its cost (seeddem/lift/tier_offsets.py)
 tier-offsets: setup
 	@test -n "$(DIRS)" -a -n "$(REF)" || { echo "usage: make tier-offsets DIRS=\"results/tier/smoke results/tier/quick\" REF=results/lift-full-cone [OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.tier_offsets $(DIRS) --ref $(REF) $(if $(OUT),--out $(OUT))
+	$(PY) -m seeddem.lift.tier_offsets $(DIRS) --ref $(REF) $(if $(OUT),--out $(OUT))
 
 lift-trend: setup
-	$(PY) -m seeddem.lift_trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)
+	$(PY) -m seeddem.lift.trend --fidelity $(FIDELITY) --fills $(FILLS) --jobs $(JOBS)
 
 # Benchmark (issue 3/8): fresh runs one after the other, medians; results/bench/bench.{json,md}
 #   SCENES=lift,metering TIERS=smoke,quick REPEATS=3 BENCH_THREADS=1,2 (the defaults; run it with the machine idle)
@@ -146,23 +146,23 @@ TIERS ?= smoke,quick
 REPEATS ?= 3
 BENCH_THREADS ?= 1,2
 bench: setup
-	$(PY) -m seeddem.bench --scenes $(SCENES) --tiers $(TIERS) --repeats $(REPEATS) --threads $(BENCH_THREADS)
+	$(PY) -m seeddem.bench.scenes --scenes $(SCENES) --tiers $(TIERS) --repeats $(REPEATS) --threads $(BENCH_THREADS)
 
-# Paper 2's fluted-wheel metering (issue 5, seeddem/metering.py): results/metering-<study>/<tier>/ (make metering:
+# Paper 2's fluted-wheel metering (issue 5, seeddem/metering/study.py): results/metering-<study>/<tier>/ (make metering:
 # results/metering/<tier>/{l4,supplementary,speed}/). SOURCE=paper analyses paper 2's own tables; SET="name=value ..."
 # adds scene parameters (SI) to every run; ALLOW_MISSING=1 analyses without failed runs; NO_RUN=1 analyses the runs
 # already done without simulating; OUT=dir; TIMEOUT=s per run.
 METER_ARGS = --fidelity $(FIDELITY) --source $(SOURCE) --jobs $(JOBS) $(if $(ALLOW_MISSING),--allow-missing) $(if $(NO_RUN),--no-run) \
 	$(if $(OUT),--out $(OUT)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(foreach s,$(SET),--set $(s))
 metering-l4 metering-supplementary metering-speed: setup
-	$(PY) -m seeddem.metering $(patsubst metering-%,%,$@) $(METER_ARGS)
+	$(PY) -m seeddem.metering.study $(patsubst metering-%,%,$@) $(METER_ARGS)
 
 metering: setup
-	$(PY) -m seeddem.metering all $(METER_ARGS)
+	$(PY) -m seeddem.metering.study all $(METER_ARGS)
 
 # the device's STL files (mm) and wheel checks for paper 2's defaults (geometry/device/)
 metering-geometry: setup
-	$(PY) -m seeddem.metering_geometry --out geometry/device
+	$(PY) -m seeddem.geometry.fluted_wheel --out geometry/device
 
 
 # Sim-to-real gap diagnosis (issue 6, seeddem/gap/): runs shared through results/gap/_runs (run cache).
@@ -186,36 +186,36 @@ demo: setup
 clean:
 	rm -rf results/demo .pytest_cache
 
-# Run archive (seeddem/archive.py): a long study outlives a session and its machine; its finished runs packed
+# Run archive (seeddem/runs/archive.py): a long study outlives a session and its machine; its finished runs packed
 # into archive/<name>/ (committed) resume it elsewhere: `make restore FROM=archive/<name>`, then the study target.
 archive: setup
 	@test -n "$(STUDY)" -a -n "$(TO)" || { echo "usage: make archive STUDY=\"results/study ...\" TO=archive/name"; exit 2; }
-	$(PY) -m seeddem.archive pack $(STUDY) --to $(TO)
+	$(PY) -m seeddem.runs.archive pack $(STUDY) --to $(TO)
 
 # one archived study's runs as a run table, nothing restored (re-analyse an older code version's runs: make pb SOURCE=...)
 archive-export: setup
 	@test -n "$(FROM)" -a -n "$(STUDY)" -a -n "$(TO)" || { echo "usage: make archive-export FROM=archive/name STUDY=results/study TO=runs.csv [DESIGN=designs/x.toml]"; exit 2; }
-	$(PY) -m seeddem.archive export $(FROM) --study $(STUDY) --to $(TO) $(if $(DESIGN),--design $(DESIGN))
+	$(PY) -m seeddem.runs.archive export $(FROM) --study $(STUDY) --to $(TO) $(if $(DESIGN),--design $(DESIGN))
 
 restore: setup
 	@test -n "$(FROM)" || { echo "usage: make restore FROM=archive/name"; exit 2; }
-	$(PY) -m seeddem.archive restore $(FROM)
+	$(PY) -m seeddem.runs.archive restore $(FROM)
 
 # Runs at scale (issue 7): every study target runs through the run catalogue (results/catalogue.sqlite,
-# seeddem/catalogue.py); RUNNER=local|dask|batch, SCHEDULER=tcp://host:8786 and THREADS= reach every study
-# target through the environment (seeddem/study.py reads them).
+# seeddem/runs/catalogue.py); RUNNER=local|dask|batch, SCHEDULER=tcp://host:8786 and THREADS= reach every study
+# target through the environment (seeddem/runs/study.py reads them).
 status: setup
-	@$(PY) -m seeddem.catalogue status $(if $(STUDY),--study $(STUDY)) $(if $(ALL),--all)
+	@$(PY) -m seeddem.runs.catalogue status $(if $(STUDY),--study $(STUDY)) $(if $(ALL),--all)
 
 study: setup
 	@test -n "$(SCENE)" -a -n "$(RUNS)" -a -n "$(STUDY)" || { echo "usage: make study SCENE=drop_pile.py RUNS=runs.json STUDY=results/my_study [JOBS=2]"; exit 2; }
-	$(PY) -m seeddem.study $(SCENE) $(RUNS) --study $(STUDY) $(if $(filter-out 1,$(JOBS)),--jobs $(JOBS)) \
+	$(PY) -m seeddem.runs.study $(SCENE) $(RUNS) --study $(STUDY) $(if $(filter-out 1,$(JOBS)),--jobs $(JOBS)) \
 	  $(if $(THREADS),--threads $(THREADS)) $(if $(TIMEOUT),--timeout $(TIMEOUT)) $(if $(RUNNER),--runner $(RUNNER)) \
 	  $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 check-input: setup
 	@test -n "$(KIND)" -a -n "$(FILE)" || { echo "usage: make check-input KIND=params|factors|table|template|observations FILE=path [SCENE=name]"; exit 2; }
-	@$(PY) -m seeddem.validation $(KIND) $(FILE) $(if $(SCENE),--scene $(SCENE))
+	@$(PY) -m seeddem.runs.validation $(KIND) $(FILE) $(if $(SCENE),--scene $(SCENE))
 
 bench-runner: setup
-	$(PY) -m seeddem.bench_runner --runs $(or $(RUNS),8) --jobs $(or $(filter-out 1,$(JOBS)),2)
+	$(PY) -m seeddem.bench.runner --runs $(or $(RUNS),8) --jobs $(or $(filter-out 1,$(JOBS)),2)

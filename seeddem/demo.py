@@ -18,9 +18,9 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import InputError
-from .io import atomic_write_text
-from .runner import TIERS
+from seeddem.errors import InputError
+from seeddem.io import atomic_write_text
+from seeddem.runs.runner import TIERS
 
 
 def _rel(p, out):
@@ -29,9 +29,9 @@ def _rel(p, out):
 
 def section_geometry(out, build=False):
     """The seed models: the committed geometry/ report (``build``: rebuilt into the demo's directory)."""
-    from . import PROJECT_ROOT
+    from seeddem import PROJECT_ROOT
     if build:
-        from .cli_geometry import build_papers
+        from seeddem.geometry.cli import build_papers
         gdir = out / "geometry"
         build_papers(gdir, 1083.0, 0.3e-3).write()
     else:
@@ -52,7 +52,7 @@ def section_geometry(out, build=False):
 
 
 def section_paper_tables(out):
-    from .study_paper import run as analyse
+    from seeddem.papers.study import run as analyse
     lines = ["", "## 2. The papers' own tables through the study tools", ""]
     for exp in ("pb", "bbd", "metering-l4", "metering-supplementary"):
         summary = analyse(exp, out / "paper_tables" / exp, source="paper")
@@ -64,7 +64,7 @@ def section_paper_tables(out):
 
 
 def section_lift(out, fidelity, fills, jobs):
-    from . import lift
+    from seeddem.lift import fills as lift
     t0 = time.time()
     s = lift.run(out / "lift", fidelity=fidelity, fills=fills, jobs=jobs)
     lines = ["", f"## 3. Cylinder lift at `{fidelity}` fidelity, paper 1's calibrated parameters", ""]
@@ -85,7 +85,7 @@ def archived_lift_studies(archive_root):
     run with paper 1's calibrated parameters (seed-seed mus 0.510, seed-steel mur 0.053): records of the code
     version that made them, quoted as such, never restored into a fit."""
     import json
-    from .lift import PAPER1_CALIBRATED
+    from seeddem.lift.fills import PAPER1_CALIBRATED
     out = {}
     for rj in sorted(Path(archive_root).glob("*/*/run.json")):
         rec = json.loads(rj.read_text())
@@ -117,10 +117,10 @@ def archived_lift_studies(archive_root):
 
 def section_archived_lift(out):
     """Paper 1's calibrated parameters at the archived tiers, with the three readings of each pile."""
-    from . import PROJECT_ROOT
-    from .angle_ruler import measure_ruler
-    from .angle_cli import read_pile_csv
-    from .lift import PHYSICAL_MEAN, PHYSICAL_SD, mean_sd
+    from seeddem import PROJECT_ROOT
+    from seeddem.angle.ruler import measure_ruler
+    from seeddem.angle.measure import read_pile_csv
+    from seeddem.lift.fills import PHYSICAL_MEAN, PHYSICAL_SD, mean_sd
     studies = archived_lift_studies(PROJECT_ROOT / "archive")
     lines = ["", "### At the archived tiers (records, with the code version that made them)", "",
              f"Paper 1: EDEM 25.39°, physical {PHYSICAL_MEAN:.2f} ± {PHYSICAL_SD:.2f}° (five trials, "
@@ -159,8 +159,8 @@ def _f3(v):
 
 def section_metering(out, fidelity):
     """One fluted-wheel run at paper 2's operating point (r_w 3 mm, z_w 20, 47.85 r/min) against 3.79 g/s."""
-    from . import metering
-    from . import paperdata as P
+    from seeddem.metering import study as metering
+    from seeddem.papers import paperdata as P
     t0 = time.time()
     r = metering.run_one(out / "metering", fidelity=fidelity, log=None)
     lines = ["", f"## 4. Fluted-wheel seed meter at `{fidelity}` fidelity, paper 2's operating point", ""]
@@ -194,11 +194,11 @@ def section_metering(out, fidelity):
 def section_gap(out, jobs, live=False):
     """The sim-to-real gap diagnosis on the embedded physical data: live (``live``; an hour of smoke runs,
     cached in results/gap/_runs), else the archived report when one is committed."""
-    from . import PROJECT_ROOT
+    from seeddem import PROJECT_ROOT
     t0 = time.time()
     lines = ["", "## 5. Sim-to-real gap diagnosis on the physical data", ""]
     if live:
-        from .gap import realcase
+        from seeddem.gap import realcase
         lines += ["Paper 2's sliding angles and restitution per material and paper 1's five repose trials; model "
                   "`per_material`, candidate effects `rolling_resistance`, `shape`, `size_dispersion`, "
                   "`moisture_cohesion`, `wall_friction` (smoke model).", ""]
@@ -263,7 +263,7 @@ def main(argv=None):
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    from .report_html import to_html
+    from seeddem.reports.html import to_html
     md = "\n".join(lines)
     report = atomic_write_text(out / "report.md", md)
     page = atomic_write_text(out / "report.html", to_html(md, out, title="seeddem demo"))

@@ -14,7 +14,7 @@ requires_yade = pytest.mark.yade
 
 @pytest.fixture(autouse=True)
 def _own_run_catalogue(tmp_path_factory, monkeypatch):
-    """Each test records its runs in a catalogue of its own (seeddem.catalogue), never in the shared
+    """Each test records its runs in a catalogue of its own (seeddem.runs.catalogue), never in the shared
     results/catalogue.sqlite, so test studies (some with hand-made results) never reach real studies."""
     if not os.environ.get("SEEDDEM_CATALOGUE"):
         monkeypatch.setenv("SEEDDEM_CATALOGUE", str(tmp_path_factory.mktemp("catalogue") / "catalogue.sqlite"))

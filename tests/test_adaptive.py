@@ -1,4 +1,4 @@
-"""Adaptive calibration (seeddem.surrogate, seeddem.adaptive): the surrogate's maths, and the loop driven by a
+"""Adaptive calibration (seeddem.stats.surrogate, seeddem.calibration.adaptive): the surrogate's maths, and the loop driven by a
 test double of the simulator (FakeLiftSimulator, a known smooth response + seeded noise). The real-YADE run of
 the loop is tests/test_adaptive_yade.py."""
 import json
@@ -7,9 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from seeddem import adaptive, doe, surrogate
+from seeddem.calibration import adaptive
+from seeddem.stats import doe
+from seeddem.stats import surrogate
 from seeddem.errors import InputError
-from seeddem.runner import RunResult
+from seeddem.runs.runner import RunResult
 
 
 def test_linear_response_recovered_exactly():
@@ -157,7 +159,7 @@ def test_bad_budget_and_noise(tmp_path):
 
 
 def test_reach_sentence_tells_out_of_reach_from_uncertain():
-    from seeddem.adaptive import _reach_sentence
+    from seeddem.calibration.adaptive import _reach_sentence
     low = {"min_deg": 21.3, "max_deg": 23.1}
     span = {"min_deg": 20.9, "max_deg": 28.0}
     assert "out of reach" in _reach_sentence(0, low, 25.25, 0.49)
@@ -202,11 +204,12 @@ def test_adaptive_against_the_chain_on_a_test_double(tmp_path, monkeypatch):
     16/30 (median |error| 0.46 deg); adaptive 8 runs, validated 18/30, truly in the band 22/30 (0.25 deg). At
     0.9 deg of fill noise a 3-fill validation of a perfect point passes only 65 % of the time, for either."""
     from seeddem import calibration
+    from seeddem.calibration import common
     n = 6
     chain_true, adapt_true, chain_runs, adapt_runs = 0, 0, [], []
     for k in range(n):
         sim = QuickLiftDouble(k)
-        monkeypatch.setattr(calibration, "run_study", sim)
+        monkeypatch.setattr(common, "run_study", sim)
         rec = calibration.calibration(root=tmp_path / f"chain{k}", fidelity="quick", source="sim", log=None)
         assert sim.n == rec["n_runs"]
         chain_runs.append(sim.n)

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from conftest import requires_yade
-from seeddem import adaptive, calibration, compare_calibrations
+from seeddem.calibration import adaptive
+from seeddem import calibration
+from seeddem.calibration import compare as compare_calibrations
 
 
 @requires_yade

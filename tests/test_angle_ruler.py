@@ -1,11 +1,11 @@
-"""The emulated digital angle ruler (seeddem.angle_ruler): the arm's geometry by hand, and the reading on
+"""The emulated digital angle ruler (seeddem.angle.ruler): the arm's geometry by hand, and the reading on
 synthetic piles of known construction angle (tests/test_repose_angle.py builds them)."""
 import math
 
 import numpy as np
 import pytest
 
-from seeddem import angle_ruler as ar
+from seeddem.angle import ruler as ar
 
 from test_repose_angle import synthetic_pile
 

@@ -1,4 +1,4 @@
-"""The run archive (seeddem.archive) without YADE: a done run packed in one checkout's catalogue is reused by
+"""The run archive (seeddem.runs.archive) without YADE: a done run packed in one checkout's catalogue is reused by
 a study in a fresh catalogue after restore, with its paths rewritten and no new attempt; a run whose key
 the current code would not reproduce is not restored; failed runs are not packed; bad input is named.
 The YADE-driven round trip is in tests/test_study_yade.py."""
@@ -6,8 +6,10 @@ import json
 
 import pytest
 
-from seeddem import archive, runner, study
-from seeddem import catalogue as C
+from seeddem.runs import archive
+from seeddem.runs import runner
+from seeddem.runs import study
+from seeddem.runs import catalogue as C
 from seeddem.errors import InputError
 from seeddem.io import atomic_write_json
 
@@ -106,7 +108,7 @@ def test_export_writes_an_archived_studys_runs_as_a_run_table(tmp_path):
     """`archive export`: the runs a study used, with their parameters, result scalars and code version, and
     the design-only (dummy) columns of the factor file; nothing is restored."""
     import csv
-    from seeddem import archive as arch_mod
+    from seeddem.runs import archive as arch_mod
     from seeddem import PROJECT_ROOT
     arch = tmp_path / "arch"
     for key, label, angle in (("k1", "pb02", 24.5), ("k2", "pb01", 26.0), ("k3", "val01", 25.0)):

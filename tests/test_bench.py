@@ -1,7 +1,7 @@
 """make bench: argument checks and the median table (the runs themselves are YADE's; see BENCHMARKS.md)."""
 import pytest
 
-from seeddem import bench
+from seeddem.bench import scenes as bench
 
 
 def test_median_row_takes_medians_of_numbers_and_skips_missing():

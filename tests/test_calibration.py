@@ -10,15 +10,17 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import scipy.optimize
 import pytest
 
 from seeddem import calibration as cal
-from seeddem import doe
-from seeddem import paperdata as P
+from seeddem.calibration import screening
+from seeddem.stats import doe
+from seeddem.papers import paperdata as P
 from seeddem.errors import InputError
-from seeddem.factors import load_factor_file
+from seeddem.stats.factors import load_factor_file
 from seeddem.io import atomic_write_json
-from seeddem.study import params_hash
+from seeddem.runs.study import params_hash
 from conftest import ROOT, requires_yade
 
 SCENE = ROOT / "yade_scripts" / "cylinder_lift.py"
@@ -197,10 +199,10 @@ def test_auto_path_from_the_papers_screening_goes_up_and_brackets_the_target():
 
 
 def test_extend_and_bbd_levels():
-    assert cal._extend([20.0, 22.0, 23.5, 24.6], 4, 8)            # still climbing, not crossed
-    assert not cal._extend([20.0, 22.0, 25.4, 26.5], 4, 8)        # crossed
-    assert not cal._extend([20.0, 22.0, 23.5, 24.6], 8, 8)        # no more room
-    c, h = cal._clip_box(["mus_seed_seed", "e_seed_wall"], [0.02, 0.9], [0.05, 0.1])
+    assert screening._extend([20.0, 22.0, 23.5, 24.6], 4, 8)            # still climbing, not crossed
+    assert not screening._extend([20.0, 22.0, 25.4, 26.5], 4, 8)        # crossed
+    assert not screening._extend([20.0, 22.0, 23.5, 24.6], 8, 8)        # no more room
+    c, h = screening._clip_box(["mus_seed_seed", "e_seed_wall"], [0.02, 0.9], [0.05, 0.1])
     assert c[0] - h[0] >= 0 and c[1] + h[1] <= 0.95
 
 
@@ -228,7 +230,7 @@ def test_simulated_chain_logic_with_a_stand_in_simulator(tmp_path, monkeypatch):
     """The sim path of every step (tables, resumable runs, path extension, BBD levels from the best run,
     optimum, fresh validation seeds) in seconds, with a stand-in for YADE; the scene itself is tested above."""
     import sys
-    from seeddem import runner
+    from seeddem.runs import runner
     fake = tmp_path / "yade"
     fake.write_text(STAND_IN.format(python=sys.executable))
     fake.chmod(0o755)
@@ -268,7 +270,7 @@ def test_optimize_step_with_no_converged_start_is_not_an_optimum(tmp_path, monke
         if method in ("SLSQP", "trust-constr"):
             r.success, r.message = False, "Iteration limit reached (forced by the test)"
         return r
-    monkeypatch.setattr(stats.optimize, "minimize", failing)
+    monkeypatch.setattr(scipy.optimize, "minimize", failing)
     op = cal.step_optimize(tmp_path / "optimize", source="paper", log=None)
     assert op["target_reached"] is False and 0 < op["target_miss_deg"] <= 0.02 * cal.TOL
     assert op["optimum_search"]["n_converged"] == 0 and "no start converged" in op["optimum_search"]["method"]

@@ -1,4 +1,4 @@
-"""The run catalogue (seeddem.catalogue) without YADE: what the key depends on, atomic claims under
+"""The run catalogue (seeddem.runs.catalogue) without YADE: what the key depends on, atomic claims under
 concurrent writers, recovery of a killed runner's runs (its orphaned process killed), the status report."""
 import json
 import multiprocessing as mp
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from seeddem import catalogue as C
-from seeddem.runner import RunResult, fault_kind, retryable
-from seeddem.study import Progress, study_table, summary_text
+from seeddem.runs import catalogue as C
+from seeddem.runs.runner import RunResult, fault_kind, retryable
+from seeddem.runs.study import Progress, study_table, summary_text
 
 
 def _key(script, params, **kw):
@@ -142,7 +142,8 @@ def test_progress_bar_and_tables_never_carry_failed_runs():
 
 def test_a_done_run_is_reused_by_another_study_and_an_adopted_one_is_not(tmp_path, monkeypatch):
     """No simulator here: YADE is pointed at a missing binary, so any run that is not reused fails."""
-    from seeddem import runner, study
+    from seeddem.runs import runner
+    from seeddem.runs import study
     from seeddem.io import atomic_write_json
     monkeypatch.setattr(runner, "YADE", str(tmp_path / "no-yade"))
     monkeypatch.setattr(runner, "_SETPRIV", None)

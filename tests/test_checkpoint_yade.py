@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from seeddem import checkpoints
-from seeddem.runner import run_scene
+from seeddem.runs import checkpoints
+from seeddem.runs.runner import run_scene
 
 from conftest import requires_yade
 

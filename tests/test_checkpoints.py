@@ -1,4 +1,4 @@
-"""Checkpoints of unfinished runs without YADE (seeddem.checkpoints): an unfinished run's last checkpoint is
+"""Checkpoints of unfinished runs without YADE (seeddem.runs.checkpoints): an unfinished run's last checkpoint is
 packed into the archive, restored in a fresh checkout's store only when that checkout gives the run the same
 key, seeded into the run directory of the study that runs the key next, shown by `make status`, and dropped
 from the archive once the run is packed done. Real resumption is tests/test_checkpoint_yade.py."""
@@ -7,8 +7,10 @@ import time
 
 import pytest
 
-from seeddem import archive, checkpoints, study
-from seeddem import catalogue as C
+from seeddem.runs import archive
+from seeddem.runs import checkpoints
+from seeddem.runs import study
+from seeddem.runs import catalogue as C
 
 SCENE = "cylinder_lift.py"
 PARAMS = {"fidelity": "smoke", "seed": 5, "checkpoint_every_sim_s": 0.5}

@@ -1,4 +1,4 @@
-"""The side-by-side report of paper 1's chain and adaptive calibrations (seeddem.compare_calibrations) on
+"""The side-by-side report of paper 1's chain and adaptive calibrations (seeddem.calibration.compare) on
 study directories written by hand as the runners leave them (no simulator here): costs are the runs' own
 summed CPU and wall time, a chain cut short is compared as far as it got, tiers must agree, bad input is
 named. The real-YADE use is in tests/test_adaptive_yade.py."""
@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from seeddem import compare_calibrations as cc
+from seeddem.calibration import compare as cc
 from seeddem.errors import InputError
 
 

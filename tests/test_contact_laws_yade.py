@@ -10,9 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from seeddem import GEOMETRY_DIR, YADE_SCRIPTS
+from seeddem import GEOMETRY_DIR
+from seeddem import YADE_SCRIPTS
 from seeddem.errors import InputError
-from seeddem.runner import run_scene
+from seeddem.runs.runner import run_scene
 from conftest import requires_yade
 
 sys.path.insert(0, str(YADE_SCRIPTS))

@@ -8,8 +8,9 @@ import time
 import pytest
 
 from conftest import requires_yade
-from seeddem import PROJECT_ROOT, demo
-from seeddem.report_html import to_html
+from seeddem import PROJECT_ROOT
+from seeddem import demo
+from seeddem.reports.html import to_html
 
 PNG = PROJECT_ROOT / "geometry" / "report" / "paper1_fit4.png"
 CHROMIUM = shutil.which("chromium")

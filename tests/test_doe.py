@@ -8,10 +8,13 @@ import numpy as np
 import pyDOE2
 import pytest
 
-from seeddem import PROJECT_ROOT, YADE_SCRIPTS, doe, study_paper
-from seeddem import paperdata as P
+from seeddem import PROJECT_ROOT
+from seeddem import YADE_SCRIPTS
+from seeddem.stats import doe
+from seeddem.papers import study as study_paper
+from seeddem.papers import paperdata as P
 from seeddem.errors import InputError
-from seeddem.factors import load_factor_file, parse_factor_spec
+from seeddem.stats.factors import load_factor_file, parse_factor_spec
 
 DESIGNS = PROJECT_ROOT / "designs"
 

@@ -1,11 +1,11 @@
-"""`make estimators` (seeddem.estimator_spread) without YADE: hand-made lift results (test doubles of runs)
+"""`make estimators` (seeddem.angle.spread) without YADE: hand-made lift results (test doubles of runs)
 with synthetic piles of known angle; the readings are paired per pile and grouped by tier and seed count."""
 import json
 
 import numpy as np
 import pytest
 
-from seeddem import estimator_spread as es
+from seeddem.angle import spread as es
 from seeddem.errors import InputError
 
 from test_repose_angle import synthetic_pile

@@ -1,4 +1,4 @@
-"""Fidelity-against-cost study (seeddem.fidelity_cost): the tables, reference, power-law fit and the sphere-count
+"""Fidelity-against-cost study (seeddem.lift.fidelity_cost): the tables, reference, power-law fit and the sphere-count
 rule, with a test double of the lift (FakeLift: a known angle and cost per level); the real-YADE run is
 test_fidelity_cost_on_real_lift_runs below (tiny piles)."""
 import json
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from conftest import requires_yade
-from seeddem import fidelity_cost as fc
+from seeddem.lift import fidelity_cost as fc
 from seeddem.errors import InputError
-from seeddem.runner import RunResult
+from seeddem.runs.runner import RunResult
 
 
 def test_power_law_fit_recovers_exponent():

@@ -1,4 +1,4 @@
-"""Fill reuse (seeddem.fill_reuse): the comparison's statistics, and the study driven by a test double of the
+"""Fill reuse (seeddem.calibration.fill_reuse): the comparison's statistics, and the study driven by a test double of the
 lift (FakeLift). The real-YADE run is tests/test_fill_reuse_yade.py."""
 import json
 import math
@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from seeddem import fill_reuse
+from seeddem.calibration import fill_reuse
 from seeddem.errors import InputError
-from seeddem.runner import RunResult
+from seeddem.runs.runner import RunResult
 
 
 def test_point_table_difference_and_standard_error():

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from conftest import requires_yade
-from seeddem import checkpoints
-from seeddem.runner import run_scene
+from seeddem.runs import checkpoints
+from seeddem.runs.runner import run_scene
 
 
 @requires_yade

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from seeddem import paperdata as pd
+from seeddem.papers import paperdata as pd
 from seeddem.errors import InputError
 from seeddem.gap import data, physical, synth
 

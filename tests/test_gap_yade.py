@@ -70,7 +70,7 @@ def test_cohesion_raises_the_sliding_angle_of_a_sphere_as_coulomb_says(tmp_path)
     """One sphere, one contact, pull F = B m g: it slides when m g sin(a) = mu (m g cos(a) + B m g),
     i.e. tan(a) = mu (1 + B / cos(a)). contact_laws' cohesion option must give that angle."""
     import math
-    from seeddem.runner import run_scene
+    from seeddem.runs.runner import run_scene
     mu, B = 0.4, 0.5
     r = run_scene('single_incline.py', dict(fidelity='smoke', body='sphere', mus_seed_wall=mu, mur_seed_wall=0.5,
                                             cohesion_bond=B, seed=1), tmp_path, timeout=300)

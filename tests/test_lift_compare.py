@@ -1,10 +1,10 @@
-"""seeddem.lift_compare on hand-made `make lift` summaries (analysis only: no YADE)."""
+"""seeddem.lift.compare on hand-made `make lift` summaries (analysis only: no YADE)."""
 import json
 import math
 
 import pytest
 
-from seeddem import lift_compare
+from seeddem.lift import compare as lift_compare
 from seeddem.errors import InputError
 
 

@@ -4,7 +4,7 @@ import json
 import pytest
 
 from seeddem.errors import InputError
-from seeddem.runner import run_scene, validate_params
+from seeddem.runs.runner import run_scene, validate_params
 from conftest import requires_yade
 
 
@@ -65,7 +65,7 @@ def test_smoke_lift_is_static_before_lift_and_when_measured(smoke_lift):
 
 @requires_yade
 def test_smoke_lift_pile_file_matches_measurement(smoke_lift, tmp_path):
-    from seeddem.angle_cli import read_pile_csv
+    from seeddem.angle.measure import read_pile_csv
     import sys
     sys.path.insert(0, "yade_scripts")
     import repose_angle

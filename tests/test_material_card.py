@@ -1,11 +1,12 @@
-"""Material cards (seeddem.material_card): written by the calibrations, read by `make lift CARD=`."""
+"""Material cards (seeddem.calibration.material_card): written by the calibrations, read by `make lift CARD=`."""
 import json
 
 import pytest
 
 from seeddem import calibration as cal
-from seeddem import lift, material_card
-from seeddem import paperdata as P
+from seeddem.lift import fills as lift
+from seeddem.calibration import material_card
+from seeddem.papers import paperdata as P
 from seeddem.errors import InputError
 from conftest import requires_yade
 

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from seeddem.errors import InputError
-from seeddem.meshes import (bipyramid_from_dimensions, load_stl, mesh_properties, paper1_bipyramid,
+from seeddem.geometry.meshes import (bipyramid_from_dimensions, load_stl, mesh_properties, paper1_bipyramid,
                             paper2_bipyramid, principal_transform, save_stl_mm, to_principal_frame)
 
 MM = 1e-3

@@ -7,10 +7,11 @@ import sys
 import numpy as np
 import pytest
 
-from seeddem import GEOMETRY_DIR, YADE_SCRIPTS
-from seeddem import metering_geometry as MG
+from seeddem import GEOMETRY_DIR
+from seeddem import YADE_SCRIPTS
+from seeddem.geometry import fluted_wheel as MG
 from seeddem.errors import InputError
-from seeddem.runner import validate_params
+from seeddem.runs.runner import validate_params
 
 sys.path.insert(0, str(YADE_SCRIPTS))
 import fluted_device as FD  # noqa: E402

@@ -1,12 +1,12 @@
 """The metering studies' plumbing (no YADE): run tables from the factor files, paper 2's reference rates,
-SOURCE=paper, and the analysis of a run table through seeddem.study_paper."""
+SOURCE=paper, and the analysis of a run table through seeddem.papers.study."""
 import csv
 
 import pytest
 
-from seeddem import metering
+from seeddem.metering import study as metering
 from seeddem.errors import InputError
-from seeddem.runner import RunResult, validate_params
+from seeddem.runs.runner import RunResult, validate_params
 
 
 def test_speed_sweep_runs_are_valid_scene_inputs():
@@ -44,7 +44,7 @@ def test_replicate_means_and_line_lack_of_fit():
 
 def test_replicates_are_checked():
     import tomllib
-    from seeddem.factors import parse_factor_spec
+    from seeddem.stats.factors import parse_factor_spec
     from seeddem import PROJECT_ROOT
     data = tomllib.loads((PROJECT_ROOT / "designs" / "metering_speed.toml").read_text())
     for bad in (0, 21, 2.5):
@@ -104,7 +104,7 @@ def test_runs_csv_feeds_the_doe_analysis(tmp_path):
     with open(path) as f:
         got = list(csv.DictReader(f))
     assert [float(r["metering_rate_g_s"]) for r in got] == pytest.approx([0.08 * p["wheel_speed_rpm"] for _, p in runs])
-    from seeddem import study_paper
+    from seeddem.papers import study as study_paper
     s = study_paper.run("metering-speed", tmp_path / "analysis", source=str(path))
     assert "R = 1.0000" in s.read_text()
     comp = metering.comparison(tmp_path, runs, results)

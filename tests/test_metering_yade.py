@@ -5,9 +5,9 @@ import json
 import pytest
 
 from conftest import requires_yade
-from seeddem import metering_geometry as MG
+from seeddem.geometry import fluted_wheel as MG
 from seeddem.errors import InputError
-from seeddem.runner import run_scene, validate_params
+from seeddem.runs.runner import run_scene, validate_params
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,11 @@ import trimesh
 from scipy.spatial.distance import pdist
 
 from seeddem import PROJECT_ROOT
-from seeddem.cli_geometry import main as cli_main
+from seeddem.geometry.cli import main as cli_main
 from seeddem.errors import InputError
-from seeddem.geometry_report import compute_fidelity
-from seeddem.meshes import Solid, paper1_bipyramid, save_stl_mm, to_principal_frame
-from seeddem.packing import (REQUIRED_TEMPLATE_FIELDS, fit_spheres, load_template, paper_fill,
+from seeddem.geometry.report import compute_fidelity
+from seeddem.geometry.meshes import Solid, paper1_bipyramid, save_stl_mm, to_principal_frame
+from seeddem.geometry.packing import (REQUIRED_TEMPLATE_FIELDS, fit_spheres, load_template, paper_fill,
                              validate_template)
 
 MM = 1e-3
@@ -275,7 +275,7 @@ def test_cli_user_stl_to_template(tmp_path):
 
 def test_cli_as_a_module_exit_status(tmp_path):
     """The real entry point, as the Makefile calls it: a bad input is exit status 2."""
-    r = subprocess.run([sys.executable, "-m", "seeddem.cli_geometry", "build", "--stl",
+    r = subprocess.run([sys.executable, "-m", "seeddem.geometry.cli", "build", "--stl",
                         str(_broken_stl(tmp_path)), "--out", str(tmp_path / "o")],
                        cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2

@@ -1,14 +1,15 @@
 """The papers' printed results against what their own printed data give.
 
-Every expected value below is the paper's printed number (seeddem.paperdata), never this package's output.
+Every expected value below is the paper's printed number (seeddem.papers.paperdata), never this package's output.
 Where a printed value does NOT follow from the printed data, the test says so explicitly.
 """
 import numpy as np
 import pytest
 from scipy import stats as sps
 
-from seeddem import doe, stats
-from seeddem import paperdata as P
+from seeddem.stats import doe
+from seeddem import stats
+from seeddem.papers import paperdata as P
 
 TARGET = 25.25
 BBD_LOW, BBD_HIGH = [0.36, 0.032, 0.45], [0.60, 0.064, 0.55]

@@ -14,8 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from seeddem import YADE_SCRIPTS, angle_cli
+from seeddem import YADE_SCRIPTS
+from seeddem.angle import measure as angle_cli
 from seeddem.errors import InputError
+from conftest import ROOT
 
 sys.path.insert(0, str(YADE_SCRIPTS))
 import repose_angle as ra  # noqa: E402
@@ -282,8 +284,8 @@ def test_cli_writes_json_and_both_pngs(tmp_path):
     S = synthetic_pile(30.0, seed=0)
     pile = _write_csv(tmp_path / "pile.csv", S)
     out = tmp_path / "out"
-    p = subprocess.run([sys.executable, "-m", "seeddem.angle_cli", str(pile), "--out", str(out), "--n-views", "2"],
-                       capture_output=True, text=True, cwd=Path(angle_cli.__file__).parent.parent, timeout=120)
+    p = subprocess.run([sys.executable, "-m", "seeddem.angle.measure", str(pile), "--out", str(out), "--n-views", "2"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "image" in p.stdout and "surface" in p.stdout
     M = json.loads((out / "angle.json").read_text())
@@ -356,9 +358,9 @@ def test_cli_bad_options_exit_2(tmp_path, capsys):
 
 
 def test_cli_exit_status_2_from_a_real_process(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "seeddem.angle_cli", str(tmp_path / "nope.csv"), "--out",
+    p = subprocess.run([sys.executable, "-m", "seeddem.angle.measure", str(tmp_path / "nope.csv"), "--out",
                         str(tmp_path / "o")], capture_output=True, text=True,
-                       cwd=Path(angle_cli.__file__).parent.parent, timeout=120)
+                       cwd=ROOT, timeout=120)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "file not found" in p.stderr
     assert not (tmp_path / "o").exists()
 

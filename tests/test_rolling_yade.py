@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from seeddem.runner import run_scene
+from seeddem.runs.runner import run_scene
 from conftest import requires_yade
 
 pytestmark = requires_yade

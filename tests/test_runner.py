@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from seeddem.errors import InputError
-from seeddem.runner import run_scene, validate_params
+from seeddem.runs.runner import run_scene, validate_params
 from conftest import requires_yade
 
 FAULTS = Path(__file__).parent / "yade_faults"

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 from seeddem import GEOMETRY_DIR
-from seeddem.runner import run_scene
+from seeddem.runs.runner import run_scene
 from conftest import ROOT, requires_yade
 
 TEMPLATES = sorted((GEOMETRY_DIR / "templates").glob("*.json"))

@@ -1,8 +1,11 @@
 """Statistics on synthetic data with known answers (independent of the papers)."""
 import numpy as np
+import scipy.optimize
 import pytest
 
-from seeddem import doe, stats, tables
+from seeddem.stats import doe
+from seeddem import stats
+from seeddem.reports import tables
 from seeddem.errors import InputError
 
 
@@ -234,7 +237,7 @@ def test_tables_layout_and_atomic_files(tmp_path):
 # optimisers to fail, as SLSQP does on some numeric kernels (OpenBLAS Haswell/Zen: "Iteration limit reached").
 
 def _paper1_bbd_fit():
-    from seeddem import paperdata as P
+    from seeddem.papers import paperdata as P
     x = np.array([row[:3] for row in P.TABLE5_BBD], float)
     y = np.array([row[3] for row in P.TABLE5_BBD], float)
     return stats.rsm_fit(x, y, [0.36, 0.032, 0.45], [0.6, 0.064, 0.55], "DHF"), [[0.36, 0.6], [0.032, 0.064],
@@ -252,7 +255,7 @@ def _failing(monkeypatch, fail):
         if fail(method, len(calls) - 1):
             r.success, r.message, r.x = False, "Iteration limit reached (forced by the test)", np.asarray(x0) + 1e-3
         return r
-    monkeypatch.setattr(stats.optimize, "minimize", fake)
+    monkeypatch.setattr(scipy.optimize, "minimize", fake)
     return calls
 
 

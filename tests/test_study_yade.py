@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from seeddem.catalogue import Catalogue
-from seeddem.runner import fault_kind
-from seeddem.study import run_study, study_table, summary_text
+from seeddem.runs.catalogue import Catalogue
+from seeddem.runs.runner import fault_kind
+from seeddem.runs.study import run_study, study_table, summary_text
 from conftest import ROOT, requires_yade
 
 SCENE = "single_drop.py"
@@ -46,7 +46,7 @@ def baseline(tmp_path_factory):
 
 
 def _start_runner(study, runs_file, cat, log):
-    return subprocess.Popen([PY, "-m", "seeddem.study", SCENE, str(runs_file), "--study", str(study), "--jobs", "1",
+    return subprocess.Popen([PY, "-m", "seeddem.runs.study", SCENE, str(runs_file), "--study", str(study), "--jobs", "1",
                              "--timeout", "300", "--catalogue", str(cat), "--table-columns", ",".join(COLUMNS)],
                             cwd=str(ROOT), stdout=log, stderr=subprocess.STDOUT)
 
@@ -199,7 +199,7 @@ def test_yade_batch_runs_the_study_table_with_the_same_results(tmp_path, baselin
 def test_archived_study_restored_elsewhere_is_reused_not_rerun(tmp_path, baseline):
     """The baseline's 6 real runs packed, then restored into a fresh catalogue as another checkout would:
     the same study there simulates nothing and gives the same table."""
-    from seeddem import archive
+    from seeddem.runs import archive
     arch = tmp_path / "archive"
     assert archive.pack([baseline["study"]], arch, baseline["catalogue"], log=None) == (N_RUNS, 0)
     db = tmp_path / "cat.sqlite"

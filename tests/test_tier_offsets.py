@@ -1,11 +1,11 @@
-"""`make tier-offsets` (seeddem.tier_offsets) on hand-made `make lift` summaries (test doubles of runs): each
+"""`make tier-offsets` (seeddem.lift.tier_offsets) on hand-made `make lift` summaries (test doubles of runs): each
 setting's angle against the reference by Welch's difference, with the fill and cost columns."""
 import json
 
 import numpy as np
 import pytest
 
-from seeddem import tier_offsets as T
+from seeddem.lift import tier_offsets as T
 from seeddem.errors import InputError
 
 

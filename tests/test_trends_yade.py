@@ -1,6 +1,6 @@
 """Trends the physics must show, on real YADE at smoke, each as a difference in standard errors (not a range),
-through the entry points a user runs: `make lift-trend` (seeddem.lift_trend) and `make metering-l4
-FIDELITY=smoke` (seeddem.metering, the SOURCE=sim path).
+through the entry points a user runs: `make lift-trend` (seeddem.lift.trend) and `make metering-l4
+FIDELITY=smoke` (seeddem.metering.study, the SOURCE=sim path).
 
 * the repose angle rises with seed-seed static friction (0.2 -> 0.5) and with seed-seed rolling friction
   (0 -> 0.2) under the default rolling model (edem_lever), 3 fills per level. Seed-steel rolling friction is
@@ -13,7 +13,8 @@ import math
 import pytest
 
 from conftest import requires_yade
-from seeddem import lift_trend, metering
+from seeddem.lift import trend as lift_trend
+from seeddem.metering import study as metering
 
 FILLS = 3
 
@@ -61,7 +62,7 @@ def l4(tmp_path_factory):
     out = tmp_path_factory.mktemp("l4")
     metering.run_one_study("l4", out=out, fidelity="smoke", jobs=2, log=None)
     spec, runs = metering.design_runs("l4", "smoke")
-    from seeddem.study import run_study
+    from seeddem.runs.study import run_study
     res = run_study("fluted_wheel.py", runs, out, jobs=1, log=None)          # all done: read from the catalogue
     return [(p, res[n]) for n, p in runs]
 

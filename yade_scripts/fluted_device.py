@@ -3,7 +3,7 @@
 THE one place that turns the device parameters into geometry. Used by
 * ``scene_params`` (checks before YADE starts: groove radius against the tooth pitch, box capacity),
 * ``fluted_wheel.py`` (the YADE scene builds its facets from ``triangles()``),
-* ``seeddem.metering_geometry`` (trimesh meshes, STL files, mesh checks).
+* ``seeddem.geometry.fluted_wheel`` (trimesh meshes, STL files, mesh checks).
 
 Frame (SI, metres): wheel axis along y through the origin, x across the device, z up. The wheel turns
 so that its top moves towards +x (rotation about +y): seeds are picked up from the box above, carried in

@@ -2,7 +2,7 @@
 
 The device (fluted_device.py: wheel d_w x L_w with z_w semicircular grooves of radius r_w, seed box,
 brush strip, outlet casing, side walls) is built as facets from the parameters, or loaded from the STL
-files of ``seeddem.metering_geometry`` (``device_dir``). A seed factory fills the box with paper-2 seed
+files of ``seeddem.geometry.fluted_wheel`` (``device_dir``). A seed factory fills the box with paper-2 seed
 clumps and keeps it topped up to ``n_seeds`` all run long (the wheel stays flooded); the wheel is started
 when the fill has settled and turns at ``wheel_speed_rpm`` (RotationEngine). Seeds whose centre passes the
 monitoring plane below the outlet are counted (time, mass) and erased. The metering rate is the mass
@@ -66,7 +66,7 @@ def _is_cap(tri):
 
 part_ids = {}
 if P['device_dir']:
-    # the STL files written by seeddem.metering_geometry (mm); they must be the device of these parameters
+    # the STL files written by seeddem.geometry.fluted_wheel (mm); they must be the device of these parameters
     from yade import ymport
     ddir = seedclumps.resolve(P['device_dir'])
     try:
@@ -77,7 +77,7 @@ if P['device_dir']:
     diff = [k for k in FD.KEYS if abs(float(dj['params'][k]) - float(D[k])) > 1e-9 * max(1.0, abs(float(D[k])))]
     if diff:
         fail(P, 'device_dir: %s was built for other parameters (%s); rebuild it with python -m '
-             'seeddem.metering_geometry' % (ddir, ', '.join('%s %g != %g' % (k, dj['params'][k], D[k]) for k in diff)))
+             'seeddem.geometry.fluted_wheel' % (ddir, ', '.join('%s %g != %g' % (k, dj['params'][k], D[k]) for k in diff)))
     for part in FD.STL_PARTS:
         bodies = ymport.stl(os.path.join(ddir, '%s_mm.stl' % part), scale=1e-3, material=mats[PART_MAT[part]],
                             color=COLORS[part])

@@ -18,13 +18,13 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import InputError
-from ..io import atomic_write_json, atomic_write_text
-from . import data as gdata
-from . import diagnose as D
-from . import detect, report, synth
-from .effects import EFFECTS, MODELS
-from .simulate import DEFAULT_CACHE, Simulator
+from seeddem.errors import InputError
+from seeddem.io import atomic_write_json, atomic_write_text
+from seeddem.gap import data as gdata
+from seeddem.gap import diagnose as D
+from seeddem.gap import detect, report, synth
+from seeddem.gap.effects import EFFECTS, MODELS
+from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
 
 
 def cmd_diagnose(a):
@@ -272,7 +272,7 @@ def cmd_levels(a):
 
 
 def cmd_physical(a):
-    from . import physical
+    from seeddem.gap import physical
     p = physical.write()
     print('wrote %s' % p)
     return 0

@@ -29,8 +29,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputError
-from .effects import EXPERIMENTS
+from seeddem.errors import InputError
+from seeddem.gap.effects import EXPERIMENTS
 
 SCHEMA = 'seeddem.gap_observations/1'
 TOP_KEYS = ('schema', 'name', 'description', 'experiments', 'model_hint', 'generated_by', 'notes', 'source')

@@ -31,8 +31,8 @@ DESIGNS = {
 
 def skeleton_rows(design):
     """Obs-like rows (experiment, point, observable, conditions) of a design, values absent."""
-    from .data import Obs
-    from .effects import EXPERIMENTS
+    from seeddem.gap.data import Obs
+    from seeddem.gap.effects import EXPERIMENTS
     rows = []
     for exp, block in DESIGNS[design].items():
         for pt in block['points']:

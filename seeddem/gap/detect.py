@@ -32,8 +32,8 @@ import math
 
 import numpy as np
 
-from . import diagnose as D
-from .effects import EFFECTS, EXPERIMENTS, NO_CRN_SCENES, fixed_settings
+from seeddem.gap import diagnose as D
+from seeddem.gap.effects import EFFECTS, EXPERIMENTS, NO_CRN_SCENES, fixed_settings
 
 LAMBDA_DETECT = 20.7
 LAMBDA_HIGH = 60.0
@@ -209,7 +209,7 @@ def _fills_hint(table, rows, truth, effect, levels):
 
 def design_rows(truth):
     """The data rows (values absent) a truth file's design will measure."""
-    from .designs import skeleton_rows
+    from seeddem.gap.designs import skeleton_rows
     rows = skeleton_rows(truth.get('design', 'synthetic'))
     if truth.get('experiments'):
         rows = [r for r in rows if r.experiment in truth['experiments']]
@@ -219,7 +219,7 @@ def design_rows(truth):
 def rule_table(truth, sim, model=None, effects=None):
     """rule_levels of every effect (or the named ones) on a truth file's design and measurement plan (its
     effects and overrides are ignored). Returns {effect: dict}."""
-    from .simulate import model_table
+    from seeddem.gap.simulate import model_table
     rows = design_rows(truth)
     table = model_table(rows, model or truth.get('model', 'tied'), sim, effects)
     return {e: rule_levels(table, rows, truth, e) for e in (effects or list(EFFECTS))}

@@ -71,7 +71,7 @@ EXPERIMENTS = {
                                          "read its simulated piles"),
             'repose_angle_ruler_deg': dict(range=(0.0, 90.0), unit='deg', read=lambda r: _ruler(r),
                                            doc="the digital angle ruler, emulated on the pile file "
-                                               "(seeddem/angle_ruler.py): how paper 1 read its physical piles"),
+                                               "(seeddem/angle/ruler.py): how paper 1 read its physical piles"),
             'repose_angle_surface_deg': dict(range=(0.0, 90.0), unit='deg',
                                              read=lambda r: r['repose_angle_surface_deg'],
                                              doc='3-D cone fit to the height map (less scatter at smoke)'),
@@ -85,8 +85,8 @@ EXPERIMENTS = {
 def _ruler(result):
     """The ruler reading of a lift result's pile file (computed once per result, kept in it)."""
     if 'repose_angle_ruler_deg' not in result:
-        from ..angle_cli import read_pile_csv
-        from ..angle_ruler import measure_ruler
+        from seeddem.angle.measure import read_pile_csv
+        from seeddem.angle.ruler import measure_ruler
         result['repose_angle_ruler_deg'] = measure_ruler(read_pile_csv(result['pile_csv']))['repose_angle_ruler_deg']
     return result['repose_angle_ruler_deg']
 

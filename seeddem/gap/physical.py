@@ -1,4 +1,4 @@
-"""The embedded physical data (data/physical.json) from the transcribed paper tables (seeddem.paperdata).
+"""The embedded physical data (data/physical.json) from the transcribed paper tables (seeddem.papers.paperdata).
 
 Paper 2 prints no scatter for its friction and restitution values: their uncertainties are ASSUMED and
 say so in every point's "source" (sliding angle sd 1.0 deg, restitution sd 0.03, one measurement each).
@@ -6,9 +6,9 @@ Paper 2's static friction is mu_s = tan(sliding angle) (its eq. 3), so the obser
 """
 import math
 
-from .. import paperdata as pd
-from ..io import atomic_write_json
-from .data import PHYSICAL, SCHEMA, parse
+from seeddem.papers import paperdata as pd
+from seeddem.io import atomic_write_json
+from seeddem.gap.data import PHYSICAL, SCHEMA, parse
 
 MATERIAL = {"plastic plate": "plastic", "plexiglass": "plexiglass", "aluminum plate": "aluminium",
             "seed brush": "brush"}
@@ -36,7 +36,7 @@ def document():
     doc = {"schema": SCHEMA, "name": "physical", "model_hint": "per_material",
            "description": "The seeds' physical measurements: paper 1's five repose-angle trials (cone lift on "
                           "stainless steel) and paper 2's static friction (Table 2, as sliding angles) and "
-                          "restitution (Table 3) on several materials. Transcribed in seeddem/paperdata.py; "
+                          "restitution (Table 3) on several materials. Transcribed in seeddem/papers/paperdata.py; "
                           "regenerate with python -m seeddem.gap.cli physical-data.",
            "experiments": {
                "incline": {"fixed": {"pose": "flat"}, "source": "paper 2 Table 2", "points": inc},

@@ -10,9 +10,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import data as gdata
-from . import report
-from .simulate import DEFAULT_CACHE, Simulator
+from seeddem.gap import data as gdata
+from seeddem.gap import report
+from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
 
 SPLITS = (('single-seed tests -> repose angle', ['lift']),
           ('repose angle -> single-seed tests', ['incline', 'drop']),

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_savefig, atomic_write_json, atomic_write_text
-from . import diagnose as D
-from .effects import EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES
-from .simulate import model_table
+from seeddem.io import atomic_savefig, atomic_write_json, atomic_write_text
+from seeddem.gap import diagnose as D
+from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES
+from seeddem.gap.simulate import model_table
 
 
 def analyse(rows, model, sim, holdout_experiments=None, effects=None):

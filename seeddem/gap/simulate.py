@@ -1,6 +1,6 @@
 """Scene runs of the gap diagnosis: experiments x parameters x effects -> run_study (cached, shared).
 
-Every run goes through ``seeddem.study.run_study`` in one shared study directory
+Every run goes through ``seeddem.runs.study.run_study`` in one shared study directory
 (``results/gap/_runs`` by default): a run is named by the hash of its scene parameters, so the same
 setting asked by two diagnoses, two validation cases or the synthetic-data generator is simulated once.
 One YADE process at a time (jobs=1 by default).
@@ -25,10 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..study import run_study
-from . import diagnose as D
-from .effects import (BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SCENE_FIXED, SINGLE_SCENES,
-                      fixed_settings)
+from seeddem.runs.study import run_study
+from seeddem.gap import diagnose as D
+from seeddem.gap.effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SCENE_FIXED, SINGLE_SCENES, fixed_settings
 
 DEFAULT_CACHE = Path('results/gap/_runs')
 TRUTH_SEED_BASE = 100000     # truth runs (gap-synth) use seeds from here up; the model side never reads them

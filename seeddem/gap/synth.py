@@ -43,12 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..io import atomic_write_json
-from .data import SCHEMA, _did_you_mean, parse
-from .designs import DESIGNS
-from .effects import EFFECTS, EXPERIMENTS, MODELS
-from .simulate import TRUTH_SEED_BASE, Simulator, read_observable, scene_params, thetas_for
+from seeddem.errors import InputError
+from seeddem.io import atomic_write_json
+from seeddem.gap.data import SCHEMA, _did_you_mean, parse
+from seeddem.gap.designs import DESIGNS
+from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS
+from seeddem.gap.simulate import TRUTH_SEED_BASE, Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
               'stated_sd', 'description', 'experiments', 'level_source')
@@ -91,7 +91,7 @@ def synthesize(T, sim, log=sys.stderr):
         if bad:
             raise InputError('experiments', 'not in design %r: %s' % (T['design'], ', '.join(bad)))
         design = {e: b for e, b in design.items() if e in T['experiments']}
-    from .designs import skeleton_rows
+    from seeddem.gap.designs import skeleton_rows
     rows = [r for r in skeleton_rows(T['design']) if r.experiment in design]
     thetas = thetas_for(T['model'], rows)
     known = {t.name for t in thetas}

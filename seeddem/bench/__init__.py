@@ -1,0 +1,1 @@
+"""Benchmarks of the scenes and of the local runner (`make bench`, `make bench-runner`)."""

@@ -1,0 +1,1 @@
+"""Seed meshes, sphere packings, clump templates and the fluted-wheel device geometry."""

@@ -1,0 +1,1 @@
+"""The cylinder-lift studies: fills, comparisons, trends, tier offsets, fidelity cost."""

@@ -1,0 +1,1 @@
+"""The fluted-wheel metering studies of paper 2."""

@@ -1,0 +1,1 @@
+"""The two papers' own tables, and their studies analysed from those tables."""

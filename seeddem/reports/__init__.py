@@ -1,0 +1,1 @@
+"""Tables (Design-Expert layout), plots and the one-file HTML report."""

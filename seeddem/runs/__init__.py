@@ -1,0 +1,1 @@
+"""Running YADE scenes: the runner, studies, the run catalogue, archives, checkpoints, input checks."""

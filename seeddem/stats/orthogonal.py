@@ -1,0 +1,77 @@
+"""Orthogonal tests (range analysis: K, k, R and the optimum level) and straight lines."""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats as sps
+
+from seeddem.errors import InputError
+from seeddem.stats.anova import _matrix, _vector
+
+
+@dataclass(frozen=True)
+class RangeAnalysis:
+    levels: np.ndarray       # the distinct levels (rows of K and k)
+    K: np.ndarray            # (n_levels, n_factors) sums of y at each level
+    k: np.ndarray            # (n_levels, n_factors) means = K / count
+    R: np.ndarray            # (n_factors,) max k - min k
+    order: tuple             # factor indices by decreasing R
+    optimal: tuple           # best level of each factor
+    goal: str
+
+
+def range_analysis(levels_matrix, y, goal="max"):
+    """Range (K/k/R) analysis of an orthogonal array: K_ij = sum of y where factor j is at level i,
+    k_ij = K_ij / (number of such runs), R_j = max_i k_ij - min_i k_ij; optimum = level with max (or min) k."""
+    if goal not in ("max", "min"):
+        raise InputError("goal", f"must be 'max' or 'min', got {goal!r}")
+    y = _vector("y", y)
+    lv = _matrix("levels_matrix", levels_matrix, y.size)
+    levels = np.unique(lv)
+    K = np.full((levels.size, lv.shape[1]), np.nan)
+    k = np.full_like(K, np.nan)
+    for i, L in enumerate(levels):
+        for j in range(lv.shape[1]):
+            sel = lv[:, j] == L
+            if sel.any():
+                K[i, j], k[i, j] = y[sel].sum(), y[sel].mean()
+    R = np.nanmax(k, axis=0) - np.nanmin(k, axis=0)
+    pick = np.nanargmax if goal == "max" else np.nanargmin
+    optimal = tuple(levels[pick(k[:, j])].item() for j in range(lv.shape[1]))
+    order = tuple(int(i) for i in np.argsort(-R, kind="stable"))
+    return RangeAnalysis(levels, K, k, R, order, optimal, goal)
+
+
+@dataclass(frozen=True)
+class LinearFit:
+    slope: float
+    intercept: float
+    r: float                 # Pearson correlation
+    r2: float
+    n: int
+    se_slope: float
+    se_intercept: float
+    residual_sd: float
+
+    def predict(self, x):
+        return self.intercept + self.slope * np.asarray(x, float)
+
+
+def linear_fit(x, y):
+    """Ordinary least-squares line y = intercept + slope x, with R, R² and standard errors."""
+    x, y = _vector("x", x), _vector("y", y)
+    if x.size != y.size or x.size < 2 or np.ptp(x) == 0:
+        raise InputError("x", "need at least 2 paired points with distinct x")
+    res = sps.linregress(x, y)
+    n = x.size
+    resid = y - (res.intercept + res.slope * x)
+    sd = float(np.sqrt(resid @ resid / (n - 2))) if n > 2 else float("nan")
+    return LinearFit(float(res.slope), float(res.intercept), float(res.rvalue), float(res.rvalue ** 2), n,
+                     float(res.stderr) if n > 2 else float("nan"),
+                     float(res.intercept_stderr) if n > 2 else float("nan"), sd)
+
+
+def inverse_linear(fit, y_target):
+    """x at which the fitted line reaches y_target."""
+    if fit.slope == 0:
+        raise InputError("slope", "is zero: the line never reaches the target")
+    return (np.asarray(y_target, float) - fit.intercept) / fit.slope
