@@ -168,17 +168,20 @@ metering-geometry: setup
 # Sim-to-real gap diagnosis (issue 6, seeddem/gap/): runs shared through results/gap/_runs (run cache).
 #   make gap DATA=data.json [MODEL=tied|per_material] [HOLDOUT=lift]  -> results/gap/<name>/report.md
 #   make gap-synth TRUTH=truth.toml OUT=data.json                      (truth format: docs/guides/gap.md, designs/gap/truth)
-#   make gap-validate                                                  -> results/gap-validate/summary.md
+#   make gap-validate [TRUTH_DIR=designs/gap/truth]                    -> results/gap-validate/summary.md
+#   every gap target: CACHE=dir (the run cache), EFFECTS=a,b (candidate effects; default the whole library)
+GAP_CACHE = $(if $(CACHE),--cache $(CACHE))
+GAP_EFFECTS = $(if $(EFFECTS),--effects $(EFFECTS))
 gap: setup
 	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT)) $(if $(OUT),--out $(OUT))
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT)) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
 
 gap-synth: setup
 	@test -n "$(TRUTH)" -a -n "$(OUT)" || { echo "usage: make gap-synth TRUTH=truth.toml OUT=data.json"; exit 2; }
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) synth $(TRUTH) $(OUT)
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) synth $(TRUTH) $(OUT)
 
 gap-validate: setup
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) validate $(if $(TRUTH_DIR),--truth-dir $(TRUTH_DIR)) $(if $(OUT),--out $(OUT))
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) validate $(if $(TRUTH_DIR),--truth-dir $(TRUTH_DIR)) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo $(if $(FULL),--full)

@@ -6,11 +6,12 @@ clump): it must be ranked first and the held-out gap must shrink by half; the nu
 significant gap. About 6 min on the shared 2-core machine (measured 364-381 s under load).
 """
 import json
+import subprocess
 import time
 
 import pytest
 
-from conftest import requires_yade
+from conftest import ROOT, requires_yade
 from seeddem.gap import cli, report, synth
 from seeddem.gap.data import parse
 from seeddem.gap.simulate import Simulator
@@ -62,6 +63,25 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     assert sh['ranking'][0] == 'shape', (sh['verdict'], sh['ranking'])
     assert sh['effects']['shape']['dchi2'] > max(sh['effects'][e]['dchi2'] for e in EFFECTS if e != 'shape')
     assert sh['heldout']['gap_after'] < 0.5 * sh['heldout']['gap_before'], sh['heldout']
+    # `make gap-validate` on both cases, as truth files, through the same run cache: the synthetic data and
+    # the model-side runs are those above, so it must simulate nothing and reach the same verdicts
+    tdir = tmp_path / 'truths'
+    tdir.mkdir()
+    (tdir / 'ci_null.toml').write_text(truth.read_text())
+    (tdir / 'ci_shape.toml').write_text(truth.read_text().replace('ci_null', 'ci_shape').replace('seed = 21', 'seed = 22')
+                                        + '[effects]\nshape = 1\n')
+    v = subprocess.run(['make', '-s', 'gap-validate', 'TRUTH_DIR=%s' % tdir, 'OUT=%s' % (tmp_path / 'validate'),
+                        'CACHE=%s' % cache, 'EFFECTS=%s' % ','.join(EFFECTS), 'JOBS=1'], cwd=ROOT,
+                       capture_output=True, text=True, timeout=900)
+    assert v.returncode == 0, v.stderr[-2000:]
+    summ = json.loads((tmp_path / 'validate' / 'summary.json').read_text())
+    cases = {c['case']: c for c in summ['cases']}
+    assert summ['new_simulations'] == 0, summ['new_simulations']
+    assert cases['ci_null']['verdict'] == null['verdict']
+    assert cases['ci_shape']['truth'] == 'shape' and cases['ci_shape']['first_in_order'] == 'shape'
+    assert cases['ci_shape']['verdict'] == sh['verdict']
+    assert cases['ci_shape']['gap_after'] == pytest.approx(sh['heldout']['gap_after'])
+    assert (tmp_path / 'validate' / 'summary.md').exists() and (tmp_path / 'validate' / 'confusion.csv').exists()
     print('CI gap test: %d simulations, %.0f s' % (sim.simulated, time.time() - t0))
 
 

@@ -2,7 +2,7 @@
 
     python -m seeddem.gap.cli diagnose DATA.json [--model tied|per_material] [--holdout lift] [--out DIR]
     python -m seeddem.gap.cli synth TRUTH.toml OUT.json
-    python -m seeddem.gap.cli validate [--truth-dir designs/gap/truth] [--out results/gap-validate]
+    python -m seeddem.gap.cli validate [--truth-dir designs/gap/truth] [--out results/gap-validate] [--effects a,b]
     python -m seeddem.gap.cli levels TRUTH.toml [--out levels.md]   # the detectability rule's truth levels
     python -m seeddem.gap.cli physical-data        # rewrite the embedded physical data from paperdata
 
@@ -38,10 +38,7 @@ def cmd_diagnose(a):
             raise InputError('--holdout', 'no experiment %r in the data' % h)
     out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else ''))))
     sim = Simulator(a.cache, jobs=a.jobs)
-    effs = [e for e in (a.effects or '').split(',') if e] or None
-    for e in effs or ():
-        if e not in EFFECTS:
-            raise InputError('--effects', 'unknown effect %r; accepted: %s' % (e, ', '.join(EFFECTS)))
+    effs = chosen_effects(a.effects)
     res, path = report.run(rows, name, model, sim, out, hold or None, a.data, effs)
     print('%s: %s -> %s' % (name, res['verdict'], path))
     return 0
@@ -63,11 +60,21 @@ def truth_label(T):
     return effs[0] if len(effs) == 1 else ('none' if not effs else '+'.join(sorted(effs)))
 
 
+def chosen_effects(text):
+    """--effects 'a,b' -> ['a', 'b'] (None: the whole library)."""
+    effs = [e for e in (text or '').split(',') if e] or None
+    for e in effs or ():
+        if e not in EFFECTS:
+            raise InputError('--effects', 'unknown effect %r; accepted: %s' % (e, ', '.join(EFFECTS)))
+    return effs
+
+
 def cmd_validate(a):
     paths = sorted(glob.glob(str(Path(a.truth_dir) / '*.toml')))
     if not paths:
         raise InputError('--truth-dir', 'no *.toml truth files in %s' % a.truth_dir)
     out = Path(a.out)
+    effs = chosen_effects(a.effects)
     sim = Simulator(a.cache, jobs=a.jobs)
     t0 = time.time()
     cases = []
@@ -78,10 +85,11 @@ def cmd_validate(a):
         dpath = out / 'data' / ('%s.json' % T['name'])
         atomic_write_json(dpath, doc)
         name, rows = gdata.parse(doc)          # the diagnosis sees only the data file's content
-        res, rp = report.run(rows, name, T.get('model', 'tied'), sim, out / 'cases' / name, None, str(dpath))
+        res, rp = report.run(rows, name, T.get('model', 'tied'), sim, out / 'cases' / name, None, str(dpath),
+                             effs)
         lab = truth_label(T)
         # every effect of the library, as the diagnosis has them (its sigma takes the fewest probe fills)
-        rule = detect.rule_table(T, sim)[lab] if lab in EFFECTS else None
+        rule = detect.rule_table(T, sim, effects=effs)[lab] if lab in (effs or EFFECTS) else None
         E = res['effects']
         order = res['ranking'][0] if res['ranking'] else None
         top = order if res['improves'] else None     # every delta chi2 < IMPROVES: the order is noise, no top
@@ -295,6 +303,7 @@ def main(argv=None):
     v = sub.add_parser('validate')
     v.add_argument('--truth-dir', default='designs/gap/truth')
     v.add_argument('--out', default='results/gap-validate')
+    v.add_argument('--effects', help='comma-separated candidate effects (default: the whole library)')
     lv = sub.add_parser('levels', help='the detectability rule\'s truth levels on a measurement plan')
     lv.add_argument('plan', help='a truth file (its design, noise and replicates; its effects are ignored)')
     lv.add_argument('--out')
