@@ -7,6 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
+import seeddem
 from conftest import ROOT
 
 PKG = ROOT / "seeddem"
@@ -124,7 +125,19 @@ def test_the_docs_name_only_modules_and_files_that_exist():
                 missing.append(f"{doc.name}: {path}")
         for dotted in set(re.findall(r"\bseeddem(?:\.\w+)+(?!\w|/\d|\.\w)", text)):
             parts = dotted.split(".")
+            if len(parts) == 2 and parts[1] in seeddem.__all__ + ["API"]:
+                continue
             if not any(".".join(parts[:k]) in mods for k in range(2, len(parts) + 1)) or \
                     (len(parts) > 1 and ".".join(parts[:2]) not in mods):
                 missing.append(f"{doc.name}: {dotted}")
     assert not missing, missing
+
+
+def test_every_runnable_module_has_main_argv():
+    runnable = [(m, p) for m, p in modules() if "__name__ == \"__main__\"" in p.read_text()
+                or "__name__ == '__main__'" in p.read_text()]
+    assert len(runnable) > 20
+    for name, path in runnable:
+        tree = ast.parse(path.read_text())
+        mains = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "main"]
+        assert mains and [a.arg for a in mains[0].args.args] == ["argv"], f"{name}: no main(argv=None)"
