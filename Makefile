@@ -59,7 +59,7 @@ mutation-check: setup
 test-fast: setup-test
 	$(PYTEST) -q tests -m "not yade"
 
-# the real-YADE tests without the four slow ones (each minutes): the physics checks in a few minutes
+# the real-YADE tests without the slow ones (marked `slow`, each minutes): the physics checks in a few minutes
 test-yade-quick: setup-test
 	$(PYTEST) -q tests -m "yade and not slow"
 

@@ -103,8 +103,10 @@ def test_drop_reproduces_the_requested_restitution_of_the_seed_clump(tmp_path, l
     for d in res["drops"]:
         assert d["impact_speed_m_s"] == pytest.approx(math.sqrt(2 * G * 0.5), rel=0.01)
     assert res["e_contact"] > e   # the clump loses energy to spin: its contacts must be livelier
-    assert res["e_rebound_mean"] == pytest.approx(e, rel=0.05)
-    assert res["e_velocity_mean"] == pytest.approx(e, rel=0.07)
+    # measured (2026-12-22): rebound -2.3 / -0.4 % (hertz_mindlin, e 0.3 / 0.5), +1.4 / +0.7 % (linear); velocity
+    # ratio -2.1 / -0.4 %, +1.6 / +0.8 %. The stratified mean of 64 drops moves by ~1.5 % between seeds.
+    assert res["e_rebound_mean"] == pytest.approx(e, rel=0.03)
+    assert res["e_velocity_mean"] == pytest.approx(e, rel=0.03)
 
 
 @requires_yade
@@ -153,7 +155,9 @@ def test_seed_slides_at_the_friction_angle(tmp_path, law, mus):
     r = res["runs"][0]
     assert r["mode"] == "slide", r
     assert res["angle_target_deg"] == pytest.approx(math.degrees(math.atan(mus)))
-    assert abs(r["angle_deg"] - math.degrees(math.atan(mus))) < 1.5, r
+    # measured (2026-12-22): +0.21 to +0.22 deg for both laws and both mu_s, the detection lag of a 10 deg/s
+    # tilt with a 0.5 mm/s speed threshold; it can only be late, never early
+    assert 0 <= r["angle_deg"] - math.degrees(math.atan(mus)) < 0.5, r
 
 
 # ---------------------------------------------------------------------------------------------
@@ -165,7 +169,8 @@ def test_rolling_friction_stops_the_sphere(tmp_path, law):
     res = run(tmp_path, "single_roll.py", law=law, mur_seed_wall=0.1, v0=0.05, duration=0.15, template=FIT4)
     s = res["sphere"]
     assert s["stopped"] and s["stop_time_s"] < 0.15
-    assert s["deceleration_fit_m_s2"] == pytest.approx(0.1 * G / 1.4, rel=0.05)
+    # measured (2026-12-22): +0.02 % (hertz_mindlin), +0.008 % (linear) from mu_r g / 1.4
+    assert s["deceleration_fit_m_s2"] == pytest.approx(0.1 * G / 1.4, rel=0.005)
     assert "stopped" in res["seed"] and res["seed"]["distance_m"] >= 0
 
 

@@ -19,6 +19,9 @@ def test_bad_lift_parameters_rejected_before_yade(field, value):
     assert str(e.value).startswith(field + ":")
 
 
+SMOKE_IMAGE_MEAN_DEG, SMOKE_IMAGE_SD_DEG = 23.46, 1.51
+
+
 @pytest.fixture(scope="module")
 def smoke_lift(tmp_path_factory):
     wd = tmp_path_factory.mktemp("lift")
@@ -33,9 +36,14 @@ def test_smoke_lift_completes_and_measures(smoke_lift):
     for k in ("repose_angle_deg", "repose_angle_left_deg", "repose_angle_right_deg",
               "repose_angle_surface_deg", "pile_height_m", "base_radius_m"):
         assert isinstance(res[k], float), k
-    assert 5 < res["repose_angle_deg"] < 60 and 5 < res["repose_angle_surface_deg"] < 60
+    # the value, at the measured fill-to-fill scatter: 5 smoke fills of these defaults (2026-12-22, code
+    # eccb406 = today's scene code) read 23.46 +- 1.51 deg (image), the surface fit 2.8 +- 1.3 deg below it
+    # per pile; 3 sd either side. A chaotic pile differs in its last digits from machine to machine, so
+    # no tighter value holds on a fresh clone.
+    assert abs(res["repose_angle_deg"] - SMOKE_IMAGE_MEAN_DEG) < 3 * SMOKE_IMAGE_SD_DEG, res["repose_angle_deg"]
+    assert -7.0 < res["repose_angle_surface_deg"] - res["repose_angle_deg"] < 1.4
     lo, hi = res["repose_angle_surface_ci95_deg"]
-    assert lo < res["repose_angle_surface_deg"] < hi
+    assert (lo + hi) / 2 == pytest.approx(res["repose_angle_surface_deg"], abs=1e-9) and 0 < hi - lo < 8   # 2.6-5.6 deg over those fills
     assert res["mass_lost_g"] == 0 and res["n_jammed"] == 0
     assert res["seed_mass_in_g"] == pytest.approx(res["mass_in_pile_g"])
     assert res["n_seeds_in"] == 250 and res["params"]["fidelity"] == "smoke"

@@ -140,10 +140,17 @@ def test_equation1_is_inconsistent_with_its_own_data():
     eq = [P.num(P.EQUATION1[t]) for t in P.EQUATION1_TERMS]
     chk = stats.compare_published_equation(eq, x, rel, reported_residual_ss=0.57)
     assert not chk.consistent and len(chk.reasons) == 2
-    assert chk.residual_ss == pytest.approx(20.02, abs=0.01)
-    assert chk.ls_residual_ss == pytest.approx(3.5416, abs=1e-3)
-    assert chk.max_abs_residual == pytest.approx(2.155, abs=1e-3)
-    assert chk.r2_implied == pytest.approx(0.834, abs=1e-3)
+    # the same figures by hand from Table 5 and the printed equation (1), with numpy only
+    D, H, F = x.T
+    M = np.column_stack([np.ones(15), D, H, F, D * H, D * F, H * F, D ** 2, H ** 2, F ** 2])
+    res = rel - M @ np.array(eq)
+    rss = float(res @ res)
+    ls_rss = float(np.sum((rel - M @ np.linalg.lstsq(M, rel, rcond=None)[0]) ** 2))
+    assert chk.residual_ss == pytest.approx(rss, rel=1e-9)              # 20.02 (paper: 0.57)
+    assert chk.ls_residual_ss == pytest.approx(ls_rss, rel=1e-9)        # 3.54: no coefficients reach 0.57
+    assert chk.max_abs_residual == pytest.approx(float(np.max(np.abs(res))), rel=1e-9)
+    assert chk.r2_implied == pytest.approx(1 - rss / float(np.sum((rel - rel.mean()) ** 2)), rel=1e-9)
+    assert ls_rss > 0.57 * 6 and rss > 30 * 0.57
 
 
 def test_reassigned_table5_reproduces_table6_and_equation1():

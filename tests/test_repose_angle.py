@@ -129,7 +129,7 @@ def test_cones_of_known_angle_both_estimators_within_half_degree(alpha):
     # the CI is centred on the estimate and a fraction of a degree wide on these piles
     for M in Ms:
         lo, hi = M["repose_angle_surface_ci95_deg"]
-        assert lo < M["repose_angle_surface_deg"] < hi and 0.02 < hi - lo < 1.5
+        assert (lo + hi) / 2 == pytest.approx(M["repose_angle_surface_deg"], abs=1e-9) and 0.02 < hi - lo < 1.5
 
 
 @pytest.mark.parametrize("alpha", [20.0, 30.0, 40.0])
