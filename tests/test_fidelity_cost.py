@@ -109,11 +109,12 @@ def test_cost_only_scaling_with_levels_of_its_own(tmp_path):
 def test_fidelity_cost_on_real_lift_runs(tmp_path):
     """The lift-speed sweep at smoke (250-seed piles: 60-120 seeds too often leave no flank to measure), 2 fills
     per level: real runs, every level complete, the tables and plots written, and a second call (--no-run)
-    reports the same from the catalogue."""
-    rec = fc.study(tmp_path, ["lift_speed"], "smoke", 2, jobs=2, log=None)
+    reports the same from the catalogue. Two of the tier's three speeds: the 0.02 m/s level (the slowest lift,
+    ~40 % of the sweep's CPU) adds no code path."""
+    rec = fc.study(tmp_path, ["lift_speed"], "smoke", 2, jobs=2, log=None, levels={"lift_speed": [0.1, 0.05]})
     rows = rec["sweeps"]["lift_speed"]
-    assert [r["x"] for r in rows] == [0.1, 0.05, 0.02]
+    assert [r["x"] for r in rows] == [0.1, 0.05]
     assert all(r["complete"] and 5.0 < r["angle_mean"] < 50.0 and r["cpu_s"] > 0 for r in rows), rows
     assert (tmp_path / "lift_speed.png").exists() and (tmp_path / "summary.md").exists()
-    again = fc.study(tmp_path, ["lift_speed"], "smoke", 2, run=False, log=None)
+    again = fc.study(tmp_path, ["lift_speed"], "smoke", 2, run=False, log=None, levels={"lift_speed": [0.1, 0.05]})
     assert [r["angle_mean"] for r in again["sweeps"]["lift_speed"]] == [r["angle_mean"] for r in rows]

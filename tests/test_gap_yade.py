@@ -39,14 +39,15 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     loaded = synth.load_truth(truth)                                    # the same truth as _truth() gives
     assert {k: loaded[k] for k in ('baseline', 'replicates', 'noise', 'seed')} == \
         {k: T[k] for k in ('baseline', 'replicates', 'noise', 'seed')}
-    assert cli.main(['--cache', str(cache), 'synth', str(truth), str(tmp_path / 'ci_null.json')]) == 0
-    assert cli.main(['--cache', str(cache), 'diagnose', str(tmp_path / 'ci_null.json'), '--model', 'tied',
+    assert cli.main(['--cache', str(cache), '--jobs', '2', 'synth', str(truth), str(tmp_path / 'ci_null.json')]) == 0
+    assert cli.main(['--cache', str(cache), '--jobs', '2', 'diagnose', str(tmp_path / 'ci_null.json'),
+                     '--model', 'tied',
                      '--effects', ','.join(EFFECTS), '--out', str(tmp_path / 'ci_null')]) == 0
     null = json.loads((tmp_path / 'ci_null' / 'diagnosis.json').read_text())
     assert (tmp_path / 'ci_null' / 'report.md').exists()
     assert null['verdict'] == 'no significant gap', null['verdict']
     # the shape case through the library
-    sim = Simulator(cache, jobs=1, timeout=600, log=None)
+    sim = Simulator(cache, jobs=2, timeout=600, log=None)
     out = {}
     for name, effects, seed in (('ci_shape', {'shape': 1}, 22),):
         doc = synth.synthesize(_truth(name, effects, seed), sim)
@@ -68,8 +69,8 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     tdir = tmp_path / 'truths'
     tdir.mkdir()
     (tdir / 'ci_null.toml').write_text(truth.read_text())
-    (tdir / 'ci_shape.toml').write_text(truth.read_text().replace('ci_null', 'ci_shape').replace('seed = 21', 'seed = 22')
-                                        + '[effects]\nshape = 1\n')
+    shape = truth.read_text().replace('ci_null', 'ci_shape').replace('seed = 21', 'seed = 22')
+    (tdir / 'ci_shape.toml').write_text(shape + '[effects]\nshape = 1\n')
     v = subprocess.run(['make', '-s', 'gap-validate', 'TRUTH_DIR=%s' % tdir, 'OUT=%s' % (tmp_path / 'validate'),
                         'CACHE=%s' % cache, 'EFFECTS=%s' % ','.join(EFFECTS), 'JOBS=1'], cwd=ROOT,
                        capture_output=True, text=True, timeout=900)
