@@ -4,7 +4,7 @@ from scipy import stats as sps
 
 from seeddem.errors import InputError
 from seeddem.stats.anova import Anova, AnovaRow, _matrix, _vector, f_pvalue
-from seeddem.stats.rsm import _lstsq, model_terms
+from seeddem.stats.rsm import _lstsq
 
 
 def pb_effects(coded, y):
