@@ -1,6 +1,9 @@
 """The fluted-wheel metering scene in real YADE at smoke fidelity: the device loaded from STL files
-(ymport.stl), seeds counted at the monitoring plane, an exact integer mass balance, rate > 0."""
+(ymport.stl), seeds counted at the monitoring plane, an exact integer mass balance, rate > 0; paper 2's
+defaults (a rigid brush, a flooded wheel, Table 6's damping at each pair's mass, no rolling friction); and the
+bristle brush, the option, in a run of its own."""
 import json
+import math
 
 import pytest
 
@@ -17,6 +20,15 @@ def smoke_meter(tmp_path_factory):
     MG.write_device(dev, {"groove_segments": 12})          # the smoke tier's wheel, as STL (mm)
     params = {"fidelity": "smoke", "seed": 3, "device_dir": str(dev)}
     return run_scene("fluted_wheel.py", params, wd / "run", timeout=900)
+
+
+@pytest.fixture(scope="module")
+def smoke_bristles(tmp_path_factory):
+    """The bristle brush of before (20 mN, 0.5 mm over the lands, 0.2 x the wall stiffness) on a shallow
+    200-seed bed, where seeds wedge under the strip."""
+    params = {"fidelity": "smoke", "seed": 3, "n_seeds": 200, "brush_yield_force": 0.02, "brush_gap": 0.0005,
+              "brush_stiffness": 0.2}
+    return run_scene("fluted_wheel.py", params, tmp_path_factory.mktemp("bristles") / "run", timeout=900)
 
 
 @requires_yade
@@ -48,10 +60,34 @@ def test_smoke_metering_counts_seeds_and_balances_exactly(smoke_meter):
 
 
 @requires_yade
-def test_smoke_brush_bristles_bound_the_wedge_force(smoke_meter):
+def test_smoke_defaults_follow_paper2(smoke_meter):
+    """A rigid strip lets nothing through, the bed keeps >= 3 seed layers over the crown, Table 6's dashpots
+    are re-evaluated at each pair's mass (sqrt(m_pair / m0)), no rolling friction anywhere, and with it no
+    per-step Python of the bristles."""
+    res = smoke_meter.result
+    assert res["brush_yield_force_N"] == 0 and res["n_brush_passes"] == 0
+    assert res["bed_layers_min"] >= 3, res["bed_top_above_crown_min_m"]
+    assert res["seed_layer_m"] == pytest.approx(4.67e-3, rel=0.01)          # paper 2's Table 1 equivalent diameter
+    d, m = res["damping"], res["seed_mass_kg"]
+    assert d["damping_mass"] == "pair"
+    assert d["factor_seed_seed"] == pytest.approx(math.sqrt(m / 2 / d["table6_mass_kg"]))
+    assert d["factor_seed_wall"] == pytest.approx(math.sqrt(m / d["table6_mass_kg"]))
+    pairs = res["contact_law"]["pairs"]
+    assert pairs["seed_seed"]["cn_given"] == pytest.approx(0.75 * d["factor_seed_seed"] * math.sqrt(1e-3))
+    for name, pair in pairs.items():
+        assert pair["mur"] == 0, name
+        if name != "seed_seed":     # Table 6's e = 0.22 in every pair: damping ratio 0.434 (e of one sphere)
+            assert pair["zeta_n"] == pytest.approx(0.434, abs=0.02), name
+    assert pairs["seed_seed"]["zeta_n"] == pytest.approx(0.434, abs=0.02)
+    assert "bristleRunner" not in res["timing"]["engines_s"]
+
+
+@requires_yade
+def test_smoke_brush_bristles_bound_the_wedge_force(smoke_bristles):
     # a seed wedged between the wheel and the brush enters the bristles at brush_yield_force, so the brush
     # contact spring forces stay near it (with a rigid strip, smoke runs at 55.67 r/min reached 83-92 mN)
-    res = smoke_meter.result
+    assert smoke_bristles.ok, smoke_bristles.reason
+    res = smoke_bristles.result
     fy = res["brush_yield_force_N"]
     assert fy == res["params"]["brush_yield_force"] > 0
     bf, bs = res["brush_force_window_N"], res["brush_spring_force_window_N"]
@@ -61,6 +97,7 @@ def test_smoke_brush_bristles_bound_the_wedge_force(smoke_meter):
     assert len(res["brush_passes"]) == min(res["n_brush_passes"], 50)    # the first 50 are listed
     assert all(p[3] > fy for p in res["brush_passes"])            # each let through above the yield
     assert 0 <= res["n_counted_after_brush_pass"] <= res["n_counted"]
+    assert "bristleRunner" in res["timing"]["engines_s"]
 
 
 @requires_yade

@@ -39,17 +39,22 @@ _VALUES = {
     # the fluted-wheel seed meter of paper 2 (fluted_wheel.py): box load, clump template, stiffness softening
     # of paper 2's linear springs (kn x modulus_scale, cn x sqrt(modulus_scale): the damping ratio is kept),
     # start-up and measuring window in wheel revolutions. BENCHMARKS.md, "Fluted-wheel metering".
+    # n_seeds 700 floods the wheel at every tier: the bed's top stays >= 3 seed layers (14 mm) over the crown
+    # (measured: bed_layers_min in every result). pair_fix_period 100: without rolling friction (paper 2 has
+    # none) the per-contact set-up only rewrites what the materials already give a new contact (identical
+    # seeds: the series rule is exact for every pair, docs/CONTACT_LAWS.md), so it runs rarely; a run with
+    # rolling friction needs it every 10 steps (the old default).
     'fluted_wheel': {
         # groove arcs of 12 facets (0.8 mm wide at r_w 3 mm): a seed member touches fewer facets at once, whose
         # dashpots (Table 6) add up and limit the stable time step; dt_factor 4 with 24 facets blew up
-        'smoke': {'n_seeds': 200, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.001,
+        'smoke': {'n_seeds': 700, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.001,
                   'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.25, 'measure_revs': 0.4,
-                  'fill_min_time': 0.1, 'fill_max_time': 0.5, 'fill_rest_speed': 0.1, 'pair_fix_period': 10},
+                  'fill_min_time': 0.1, 'fill_max_time': 0.5, 'fill_rest_speed': 0.1, 'pair_fix_period': 100},
         # quick: 2 revolutions measured (40 groove passages): over 1 the count noise of 4-6 seeds per groove
         # left each rate +-9 % uncertain and the 7-speed line at R = 0.96 (BENCHMARKS.md)
-        'quick': {'n_seeds': 300, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.003,
+        'quick': {'n_seeds': 700, 'template': 'geometry/templates/paper2_fit4.json', 'modulus_scale': 0.003,
                   'dt_factor': 3.0, 'groove_segments': 12, 'startup_revs': 0.3, 'measure_revs': 2.0,
-                  'fill_max_time': 0.4, 'pair_fix_period': 10},
+                  'fill_max_time': 0.4, 'pair_fix_period': 100},
         'paper': {'n_seeds': 1000, 'template': 'geometry/templates/paper2_paper.json', 'modulus_scale': 1.0,
                   'dt_factor': 2.0, 'startup_revs': 0.5, 'measure_revs': 3.0, 'pair_fix_period': 1},
     },

@@ -29,7 +29,7 @@ DEFAULTS = {
     'wheel_diameter': 0.060, 'wheel_length': 0.020, 'groove_radius': 0.003, 'groove_count': 20,
     'groove_segments': 24, 'land_segment_deg': 1.5,
     'box_height': 0.080, 'seal_gap': 0.001,
-    'brush_angle_deg': 40.0, 'brush_tilt_deg': 30.0, 'brush_gap': 0.0005, 'brush_length': 0.012, 'brush_thickness': 0.004,
+    'brush_angle_deg': 40.0, 'brush_tilt_deg': 30.0, 'brush_gap': 0.003, 'brush_length': 0.012, 'brush_thickness': 0.004,
     'outlet_gap': 0.010, 'outlet_depth': 0.015, 'monitor_offset': 0.010, 'max_facet': 0.010,
 }
 KEYS = tuple(DEFAULTS)
@@ -240,15 +240,15 @@ def box_capacity(d, seed_volume, fraction=CAPACITY_FRACTION):
 
 def check_load(d, n_seeds, seed_volume, seed_reach):
     """The box must hold ``n_seeds`` and the working length must fit a seed; raise DeviceError."""
+    if d['wheel_length'] < 2 * seed_reach * 1.05:
+        raise DeviceError('wheel_length', 'must be at least %.4g m (the seed clump\'s bounding diameter + 5 %%), '
+                          'got %r' % (2.1 * seed_reach, d['wheel_length']))
     cap = box_capacity(d, seed_volume)
     if n_seeds > cap:
         raise DeviceError('n_seeds', 'must be at most %d: the box (%.1f cm3, box_height %.4g m) holds %d seeds of '
                           '%.3g mm3 at packing %.2f, got %d; raise box_height or lower n_seeds'
                           % (cap, 1e6 * box_volume(d), d['box_height'], cap, 1e9 * seed_volume,
                              CAPACITY_FRACTION, n_seeds))
-    if d['wheel_length'] < 2 * seed_reach * 1.05:
-        raise DeviceError('wheel_length', 'must be at least %.4g m (the seed clump\'s bounding diameter + 5 %%), '
-                          'got %r' % (2.1 * seed_reach, d['wheel_length']))
 
 
 # ------------------------------------------------------------------------------------------ triangles

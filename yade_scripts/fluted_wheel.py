@@ -29,11 +29,30 @@ try:
     T = seedclumps.load_template(P['template'])
 except seedclumps.TemplateError as e:
     fail(P, str(e))
-C = contact_laws.build(P)
+
+
+def table6_damping(P, m_seed):
+    """Paper 2's Table 6 dashpots for the pairs of this run (damping_mass). Table 6 is formula (8)-(9) at one
+    normalized mass m0 (table6_mass) for seed-seed and seed-wall alike; 'pair' re-evaluates it at each pair's
+    own mass (m/2 seed-seed, m seed-wall), c sqrt(m_pair/m0), which keeps its damping ratio (e = 0.22);
+    'given' applies the printed c to every pair."""
+    if P['law'] != 'linear' or P['linear_input'] != 'kn_ks_cn_cs' or P['damping_mass'] == 'given':
+        return dict(P), {'damping_mass': P['damping_mass'], 'factor_seed_seed': 1.0, 'factor_seed_wall': 1.0}
+    f_ss = math.sqrt(m_seed / 2 / P['table6_mass'])
+    f_sw = math.sqrt(m_seed / P['table6_mass'])
+    PC = dict(P)
+    for k, f in (('cn_seed_seed', f_ss), ('cs_seed_seed', f_ss), ('cn_seed_wall', f_sw), ('cs_seed_wall', f_sw)):
+        PC[k] = P[k] * f
+    return PC, {'damping_mass': 'pair', 'table6_mass_kg': P['table6_mass'], 'seed_mass_kg': m_seed,
+                'factor_seed_seed': f_ss, 'factor_seed_wall': f_sw}
+
+
+PC, damping_note = table6_damping(P, seedclumps.seed_mass(T, density=P['density_seed'], basis=P['mass_basis']))
+C = contact_laws.build(PC)
 mats = {P['wall_material']: C.wall_mat}
 for name in (P['wheel_material'], P['brush_material']):
-    if name not in mats:
-        mats[name] = C.add_wall_material(name)
+    if name not in mats:     # the meter's rolling friction is one value for every wall (mur_seed_wall)
+        mats[name] = C.add_wall_material(name, mur=P['mur_seed_wall'])
 brush_note = 'brush contacts as the %s wall' % P['brush_material']
 if P['law'] == 'linear' and P['brush_stiffness'] != 1.0:
     if P['brush_material'] in (P['wall_material'], P['wheel_material']):
@@ -239,8 +258,9 @@ O.engines = C.engines(kinematic=[rot], extra=[
     PyRunner(command='count()', iterPeriod=count_every, label='counter'),
     PyRunner(command='factory()', iterPeriod=factory_every, label='factoryRunner'),
     PyRunner(command='bristles.check(O.time, live, window[0] <= O.time < window[1])', iterPeriod=brush_every,
-             label='brushRunner'),
-    PyRunner(command='bristles.hold()', iterPeriod=1, label='bristleRunner')],
+             label='brushRunner')]
+    # the bristles' per-step hold only when they can part (a rigid strip has none to hold)
+    + ([PyRunner(command='bristles.hold()', iterPeriod=1, label='bristleRunner')] if bristles.fy > 0 else []),
     gravity=(0, 0, -9.81))
 O.timingEnabled = True      # per-engine exec times (the benchmark's outside-engine share)
 if P['vtk_dir']:
@@ -271,7 +291,21 @@ def rms_speed():
     return float(np.sqrt(np.mean(np.square(v)))) if v else 0.0
 
 
-trace = []            # t, phase, seeds in box, seeds live, counted, rms speed
+# the bed over the wheel: its top is the height below which 95 % of the box's seed centres lie; a seed layer
+# is the geometric mean of the seed mesh's bounding box (paper 2's Table 1 equivalent diameter, 4.67 mm)
+SEED_LAYER = float(np.prod(T['mesh']['bbox_m']) ** (1.0 / 3.0))
+
+
+def box_state():
+    """(seeds in the box, height of the bed's top above the wheel's crown in m)."""
+    pos = live_positions()[1]
+    if not len(pos):
+        return 0, -R
+    z = pos[in_box(pos[:, [0, 2]]), 2]
+    return int(len(z)), (float(np.quantile(z, 0.95)) - R if len(z) else -R)
+
+
+trace = []            # t, phase, seeds in box, seeds live, counted, rms speed, bed top above the crown (m)
 phases = {}
 
 # --- 1. fill (wheel at rest)
@@ -280,9 +314,10 @@ fill_end = 'time_limit'
 while O.time < P['fill_max_time']:
     O.run(max(1, int(round(chunk_t / O.dt))), True)
     check_flags('fill')
-    nb, v = n_in_box(), rms_speed()
-    trace.append([O.time, 'fill', nb, len(live), len(events), v])
-    progress('fill t=%.3f s box %d/%d live %d rms %.3f m/s' % (O.time, nb, P['n_seeds'], len(live), v))
+    (nb, bed), v = box_state(), rms_speed()
+    trace.append([O.time, 'fill', nb, len(live), len(events), v, bed])
+    progress('fill t=%.3f s box %d/%d live %d rms %.3f m/s bed %.1f mm over the crown'
+             % (O.time, nb, P['n_seeds'], len(live), v, 1e3 * bed))
     if O.time >= P['fill_min_time'] and nb >= 0.98 * P['n_seeds'] and v < P['fill_rest_speed']:
         fill_end = 'criterion'
         break
@@ -299,18 +334,20 @@ rot.dead = False
 snapshot_path = os.path.splitext(P['output'])[0] + '_snapshot.csv'
 snap_done = not P['snapshot']
 box_min = [None]
+bed_window = []
 tw, ts = time.time(), O.iter
 while O.time < t1 - 1e-12:
     n = int(round(min(chunk_t, t1 - O.time) / O.dt))
     O.run(max(1, n), True)
     check_flags('run')
     phase = 'startup' if O.time < t0 else 'window'
-    nb, v = n_in_box(), rms_speed()
-    trace.append([O.time, phase, nb, len(live), len(events), v])
+    (nb, bed), v = box_state(), rms_speed()
+    trace.append([O.time, phase, nb, len(live), len(events), v, bed])
     if phase == 'window':
         box_min[0] = nb if box_min[0] is None else min(box_min[0], nb)
-    progress('%s t=%.3f s (window %.3f-%.3f) box %d live %d counted %d vmax %.2f m/s'
-             % (phase, O.time, t0, t1, nb, len(live), len(events), flags.get('vmax', 0.0)))
+        bed_window.append(bed)
+    progress('%s t=%.3f s (window %.3f-%.3f) box %d live %d counted %d bed %.1f mm vmax %.2f m/s'
+             % (phase, O.time, t0, t1, nb, len(live), len(events), 1e3 * bed, flags.get('vmax', 0.0)))
     if not snap_done and O.time >= 0.5 * (t0 + t1):
         S = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius, b.clumpId]
                       for b in O.bodies if b is not None and isinstance(b.shape, Sphere) and b.isClumpMember])
@@ -374,6 +411,12 @@ res = {
     'n_lost': int(len(lost)), 'n_counted_window': n_window, 'n_counted_during_fill': int(n_counted_fill),
     'n_in_box_end': int(n_in_box_end), 'n_in_box_min_window': box_min[0], 'n_box_load': P['n_seeds'],
     'n_factory_batches': int(n_refills[0]),
+    # the wheel flooded: the bed's top over the crown in the window (min, median) and in seed layers
+    'bed_top_above_crown_min_m': min(bed_window) if bed_window else None,
+    'bed_top_above_crown_median_m': float(np.median(bed_window)) if bed_window else None,
+    'seed_layer_m': SEED_LAYER,
+    'bed_layers_min': min(bed_window) / SEED_LAYER if bed_window else None,
+    'damping': damping_note,
     'mass_balance_closes': int(n_inserted[0]) == int(n_in_device) + len(events) + len(lost),
     'mass_in_g': 1e3 * mass_in, 'mass_counted_g': 1e3 * float(mm.sum()),
     'mass_in_device_g': 1e3 * n_in_device * m_seed[0], 'mass_lost_g': 1e3 * len(lost) * m_seed[0],

@@ -202,14 +202,16 @@ FLUTED_WHEEL = {
     'box_height': Param(0.080, 0.01, 1, unit='m', doc='box top above the wheel axis'),
     'seal_gap': Param(0.001, 0, 0.02, unit='m', doc='gap between the wheel and the box wall on the seal side'),
     'brush_angle_deg': Param(40.0, 5, 80, unit='deg', doc='brush position from the top towards the outlet'),
-    'brush_gap': Param(0.0005, 0, 0.02, unit='m', doc='gap between the brush tip and the lands'),
+    'brush_gap': Param(0.003, 0, 0.02, unit='m', doc='gap between the brush tip and the lands (not in paper 2: the '
+                                                  'meter\'s strongest lever, docs/guides/metering.md)'),
     'brush_tilt_deg': Param(30.0, 0, 60, unit='deg', doc='brush outer end leaning downstream (0: radial)'),
-    'brush_stiffness': Param(0.2, 0, 1, lo_open=True,
+    'brush_stiffness': Param(1.0, 0, 1, lo_open=True,
                              doc='linear law: brush contact stiffness (kn, ks) as a fraction of kn/ks_seed_wall '
-                                 '(the bristles bend; the brush table entry is soft for hertz_mindlin too)'),
-    'brush_yield_force': Param(0.02, 0, 10, unit='N',
-                               doc='bristles part: a seed touching the wheel and pressed on the brush harder than '
-                                   'this passes through it (0: a rigid strip that never lets a seed through)'),
+                                 '(1: paper 2\'s rigid CAD brush; < 1: bristles that bend)'),
+    'brush_yield_force': Param(0.0, 0, 10, unit='N',
+                               doc='0 (default): a rigid strip, as paper 2\'s CAD brush; > 0: the bristle model '
+                                   '(bristles.py), a seed touching the wheel and pressed on the brush harder than '
+                                   'this passes through it'),
     'brush_check_interval': Param(2e-4, 0, 0.01, lo_open=True, unit='s', doc='brush forces checked this often'),
     'brush_length': Param(0.012, 0.001, 0.2, unit='m', doc='radial length of the brush strip'),
     'brush_thickness': Param(0.004, 0.0005, 0.05, unit='m', doc='thickness of the brush strip'),
@@ -239,10 +241,25 @@ _FW_CONTACT = dict(CONTACT, law=Param('linear', choices=LAWS, doc='contact law (
                    wall_material=Param('plexiglass', choices=WALL_MATERIALS, doc='box, outlet and side walls'),
                    e_seed_seed=Param(0.22, 0, 1, lo_open=True, doc='restitution seed-seed (paper 2 Table 3, pile)'),
                    mus_seed_seed=Param(0.51, 0, 2, doc='static friction seed-seed (paper 1 calibrated D)'),
+                   # paper 2 lists no rolling friction: none by default, at the seeds or at any wall of the meter
+                   mur_seed_seed=Param(0.0, 0, 1, doc='rolling friction seed-seed (paper 2: none; paper 1 E: 0.010)'),
+                   mur_seed_wall=Param(0.0, 0, 1, doc='rolling friction seed-wall, every wall of the meter (paper 2: '
+                                                      'none; the wall table: 0.020)'),
                    pair_fix_period=Param(10, 1, 1000, kind=int, doc='steps between the per-contact PyRunner calls'),
+                   # paper 2's Table 6, formula (8) inverted with e = 0.22, implies m0 = 19.3-20.0 mg for every
+                   # entry, seed-seed and seed-wall alike: the mesh mass (18.4 mg), not the union (29.3 mg for
+                   # paper2_paper). docs/guides/metering.md, "Departures from paper 2".
                    mass_basis=Param('mesh', choices=('mesh', 'union'),
-                                    doc='clump mass and inertia: mesh (the metering default until the basis is '
-                                        'settled by paper 2\'s own numbers) or union (EDEM\'s)'))
+                                    doc='clump mass and inertia: mesh (default: the seed mass paper 2\'s Table 6 '
+                                        'implies) or union (EDEM\'s multi-sphere rule)'),
+                   damping_mass=Param('pair', choices=('pair', 'given'),
+                                      doc='kn_ks_cn_cs: given = the cn, cs act on every pair as printed (seed-seed '
+                                          'damping ratio 0.64 at the mesh mass); pair = they are paper 2\'s formula '
+                                          '(8)-(9) at m0 = table6_mass, re-evaluated at each pair\'s mass '
+                                          '(c sqrt(m_pair/m0): the damping ratio 0.43 of e = 0.22 in every pair)'),
+                   table6_mass=Param(19.9e-6, 0, 1, lo_open=True, unit='kg',
+                                     doc='the normalized mass m0 of paper 2\'s Table 6 (formula (8) inverted at '
+                                         'e = 0.22: 19.3-20.0 mg over its 12 entries)'))
 
 
 def _template_volume_reach(path):

@@ -59,7 +59,7 @@ TIMEOUT_S = {"smoke": 1200.0, "quick": 3 * 3600.0, "paper": None}
 SEED_BASE = {"l4": 5001, "supplementary": 6001, "speed": 7001, "one": 8001}
 REPLICATE_SEED_STEP = 100          # replicate r of design run i: seed SEED_BASE + 100 (r - 1) + i
 RESULT_COLUMNS = ("metering_rate_g_s", "seeds_per_s", "seed_mass_mg", "rate_sd_g_s", "rate_cv", "groove_period_cv",
-                  "seeds_per_groove",
+                  "seeds_per_groove", "bed_layers_min",
                   "groove_fill_fraction", "startup_s", "window_s", "n_in", "n_in_device", "n_counted", "n_lost",
                   "mass_balance_closes", "n_brush_passes_window", "n_counted_after_brush_pass", "n_in_box_end",
                   "steps", "steps_per_s", "wall_time_s", "cpu_time_s", "status", "reason")

@@ -1,0 +1,57 @@
+"""The departures table and the lever scan of the fluted-wheel meter (seeddem.metering.departures): the
+statistics on a test double of finished runs, and every departure a valid scene parameter set."""
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from seeddem.errors import InputError
+from seeddem.metering import departures as D
+from seeddem.runs.runner import validate_params
+
+
+def fake_run(rate, seeds_per_s=100.0, ok=True, reason=""):
+    """Test double of a finished RunResult."""
+    return SimpleNamespace(ok=ok, reason=reason, result={"metering_rate_g_s": rate, "seeds_per_s": seeds_per_s,
+                                                          "bed_layers_min": 3.5} if ok else None)
+
+
+def test_arm_statistics_skip_failed_fills_and_name_them():
+    s = D.arm_stats([fake_run(2.0), fake_run(2.4), fake_run(None, ok=False, reason="explosion: x")])
+    assert s["n"] == 2 and s["mean_g_s"] == pytest.approx(2.2) and s["sd_g_s"] == pytest.approx(math.sqrt(0.08))
+    assert s["failed"] == ["explosion: x"] and s["bed_layers_min"] == 3.5
+
+
+def test_difference_is_welch_and_one_fill_arms_take_the_pooled_sd():
+    base = D.arm_stats([fake_run(2.0), fake_run(2.2), fake_run(2.4)])
+    arm = D.arm_stats([fake_run(3.0), fake_run(3.4)])
+    d, se, pct = D.difference(arm, base, None)
+    assert d == pytest.approx(1.0) and pct == pytest.approx(100 * 1.0 / 2.2)
+    assert se == pytest.approx(math.sqrt(0.08 / 2 + 0.04 / 3))
+    one = D.arm_stats([fake_run(2.6)])
+    pool = D.pooled_sd([base, arm, one])
+    assert pool == pytest.approx(math.sqrt((2 * 0.04 + 1 * 0.08) / 3))
+    d1, se1, _ = D.difference(one, base, pool)
+    assert d1 == pytest.approx(0.4) and se1 == pytest.approx(math.sqrt(pool ** 2 + 0.04 / 3))
+
+
+def test_lever_interpolation_finds_the_target_crossing_or_none():
+    assert D.interpolate_for_target([0.002, 0.003, 0.004], [2.0, 3.0, 4.6], target=3.79) == pytest.approx(
+        0.003 + 0.79 / 1.6 * 0.001)
+    assert D.interpolate_for_target([0.002, 0.003], [1.0, 2.0], target=3.79) is None
+
+
+def test_every_departure_is_a_valid_parameter_set_and_the_union_ratio_is_the_templates():
+    assert D.union_mass_ratio() == pytest.approx(1.59, abs=0.01)
+    for name, (paper, ours, params) in D.departures().items():
+        assert paper and ours
+        validate_params("fluted_wheel.py", dict(D.OPERATING_POINT, fidelity="quick", seed=1, **params))
+
+
+def test_bad_cli_input_is_named(capsys):
+    assert D.main(["--lever", "brush_gap"]) == 2
+    assert "lever" in capsys.readouterr().err
+    assert D.main(["--only", "no_such"]) == 2
+    assert "only" in capsys.readouterr().err
+    assert D.main(["--fills", "0"]) == 2
+    assert "fills" in capsys.readouterr().err
