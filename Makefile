@@ -162,10 +162,10 @@ metering: setup
 
 # paper 2's model against each of our departures at its operating point (seeddem/metering/departures.py), and a
 # lever scan of one parameter: results/metering-departures/<tier>/, results/metering-lever/<tier>/<param>/
-#   make metering-departures [FILLS=3] [ONLY=bristles,union_mass]   make metering-lever LEVER=brush_gap=0.002,0.003
+#   make metering-departures [FILLS=3 BASE_FILLS=3] [ONLY=bristles,union_mass]   make metering-lever LEVER=brush_gap=0.002,0.003
 metering-departures: setup
 	$(PY) -m seeddem.metering.departures --fidelity $(FIDELITY) --jobs $(JOBS) $(if $(filter command line,$(origin FILLS)),--fills $(FILLS)) \
-	  $(if $(ONLY),--only $(ONLY)) $(if $(OUT),--out $(OUT)) $(foreach s,$(SET),--set $(s))
+	  $(if $(BASE_FILLS),--base-fills $(BASE_FILLS)) $(if $(ONLY),--only $(ONLY)) $(if $(OUT),--out $(OUT)) $(foreach s,$(SET),--set $(s))
 
 metering-lever: setup
 	@test -n "$(LEVER)" || { echo "usage: make metering-lever LEVER=param=v1,v2,... [FILLS=1]"; exit 2; }

@@ -55,3 +55,13 @@ def test_bad_cli_input_is_named(capsys):
     assert "only" in capsys.readouterr().err
     assert D.main(["--fills", "0"]) == 2
     assert "fills" in capsys.readouterr().err
+
+
+def test_one_fill_arms_without_a_pool_fall_back_to_their_own_count_noise():
+    def run(rate, sd):
+        return SimpleNamespace(ok=True, reason="", result={"metering_rate_g_s": rate, "seeds_per_s": 1.0,
+                                                           "rate_sd_g_s": sd, "subwindow_rates_g_s": [0] * 4})
+    a, b = D.arm_stats([run(3.0, 0.4)]), D.arm_stats([run(2.0, 0.2)])
+    assert a["within_run_se_g_s"] == pytest.approx(0.2)
+    d, se, _ = D.difference(a, b, D.pooled_sd([a, b]))
+    assert d == pytest.approx(1.0) and se == pytest.approx(math.sqrt(0.04 + 0.01))

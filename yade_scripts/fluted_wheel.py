@@ -66,6 +66,7 @@ if P['law'] == 'linear' and P['brush_stiffness'] != 1.0:
             bp.cs_given *= math.sqrt(P['brush_stiffness'])
         brush_note = 'compliant brush: kn, ks = %g x the seed-wall values (%.4g, %.4g N/m)' % (
             P['brush_stiffness'], bp.kn, bp.ks)
+        C._linear_material_defaults()     # a new brush contact has the softened values from its first step
 
 D = FD.check(P)
 L = FD.layout(D)

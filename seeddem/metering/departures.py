@@ -72,20 +72,33 @@ def arm_stats(results):
     sps = np.array([x["seeds_per_s"] for x in ok], float)
     n = len(rate)
     sd = float(np.std(rate, ddof=1)) if n > 1 else None
+    # one fill: its own count noise, the sd over its sub-windows / sqrt(their number)
+    within = (float(ok[0]["rate_sd_g_s"]) / math.sqrt(len(ok[0]["subwindow_rates_g_s"]))
+              if n == 1 and ok[0].get("subwindow_rates_g_s") else None)
     return {"n": n, "failed": [r.reason for r in results if not r.ok], "rates_g_s": rate.tolist(),
-            "mean_g_s": float(rate.mean()) if n else None, "sd_g_s": sd,
+            "mean_g_s": float(rate.mean()) if n else None, "sd_g_s": sd, "within_run_se_g_s": within,
             "seeds_per_s": float(sps.mean()) if n else None,
             "bed_layers_min": min((x.get("bed_layers_min") or math.nan) for x in ok) if n else None}
 
 
+def _var_of_mean(arm, sd_pool):
+    """Variance of an arm's mean rate: its fills' sd, else the pooled fill sd, else one fill's own count noise."""
+    if arm["sd_g_s"] is not None:
+        return arm["sd_g_s"] ** 2 / arm["n"]
+    if sd_pool is not None:
+        return sd_pool ** 2 / arm["n"]
+    w = arm.get("within_run_se_g_s")
+    return None if w is None else w ** 2
+
+
 def difference(arm, base, sd_pool):
-    """(d g/s, se, d %) of an arm's mean against the baseline's; a one-fill arm takes the pooled fill sd."""
+    """(d g/s, se, d %) of an arm's mean against the baseline's (Welch); a one-fill arm takes the pooled fill
+    sd, or without one its own sub-window scatter."""
     if not arm["n"] or not base["n"]:
         return None, None, None
     d = arm["mean_g_s"] - base["mean_g_s"]
-    sd_a = arm["sd_g_s"] if arm["sd_g_s"] is not None else sd_pool
-    sd_b = base["sd_g_s"] if base["sd_g_s"] is not None else sd_pool
-    se = math.sqrt(sd_a ** 2 / arm["n"] + sd_b ** 2 / base["n"]) if sd_a is not None and sd_b is not None else None
+    va, vb = _var_of_mean(arm, sd_pool), _var_of_mean(base, sd_pool)
+    se = math.sqrt(va + vb) if va is not None and vb is not None else None
     return d, se, 100.0 * d / base["mean_g_s"]
 
 
@@ -115,17 +128,18 @@ def _fmt(v, f="{:.3f}"):
     return "" if v is None else f.format(v)
 
 
-def run_departures(out, fidelity="quick", fills=3, only=None, jobs=1, base=None, log=sys.stderr):
+def run_departures(out, fidelity="quick", fills=3, only=None, jobs=1, base=None, base_fills=None, log=sys.stderr):
     table = departures()
     names = list(table) if not only else only
     for n in names:
         if n not in table:
             raise InputError("only", f"must name departures among {', '.join(table)}, got {n!r}")
-    arms = {"paper2": arm_runs("paper2", {}, fidelity, fills, base)}
+    arms = {"paper2": arm_runs("paper2", {}, fidelity, base_fills or fills, base)}
     for n in names:
         arms[n] = arm_runs(n, table[n][2], fidelity, fills, base)
-    res = run_study(SCRIPT, [r for a in arms.values() for r in a], out, jobs=jobs,
-                    timeout=TIMEOUT_S.get(fidelity), log=log)
+    # fill 1 of every arm first, then fill 2 of every arm, ...: an interrupted study compares every arm
+    order = [r for i in range(max(len(a) for a in arms.values())) for a in arms.values() if i < len(a) for r in [a[i]]]
+    res = run_study(SCRIPT, order, out, jobs=jobs, timeout=TIMEOUT_S.get(fidelity), log=log)
     stats = {a: arm_stats([res[n] for n, _ in runs]) for a, runs in arms.items()}
     sd_pool = pooled_sd(stats.values())
     rows = []
@@ -139,8 +153,8 @@ def run_departures(out, fidelity="quick", fills=3, only=None, jobs=1, base=None,
     head = ["arm", "paper 2", "departure", "fills", "rate (g/s)", "sd (g/s)", "seeds/s", "d rate (g/s)", "se (g/s)",
             "d (%)", "bed layers (min)", "failed"]
     note = (f"Tier `{fidelity}`, r_w 3 mm, z_w 20, {P.P2_TARGET_SPEED_RPM} r/min (paper 2: {TARGET} g/s); "
-            f"fills seeded {SEED_BASE}.. (paired across arms). se: Welch, one-fill arms with the pooled fill sd "
-            f"({_fmt(sd_pool)} g/s).")
+            f"fills seeded {SEED_BASE}.. (paired across arms). se: Welch; a one-fill arm takes the fill sd pooled "
+            f"over the arms with several fills ({_fmt(sd_pool) or 'none'} g/s).")
     tables.write_table(Path(out) / "departures", head, rows, title="Departures from paper 2 at its operating point",
                        note=note)
     atomic_write_json(Path(out) / "departures.json", {"fidelity": fidelity, "fills": fills, "stats": stats,
@@ -191,6 +205,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m seeddem.metering.departures", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fidelity", default="quick", choices=TIERS)
     ap.add_argument("--fills", type=int, default=None, help="fills per arm (default 3; a lever scan 1)")
+    ap.add_argument("--base-fills", type=int, default=None, help="fills of paper 2's arm (default: --fills)")
     ap.add_argument("--only", default=None, help="comma-separated departures (default: all)")
     ap.add_argument("--lever", default=None, help="param=v1,v2,... : scan one parameter instead")
     ap.add_argument("--set", action="append", default=[], help="name=value for every run (SI)")
@@ -199,8 +214,9 @@ def main(argv=None):
     a = ap.parse_args(argv)
     try:
         base = parse_set(a.set)
-        if a.fills is not None and not 1 <= a.fills <= 50:
-            raise InputError("fills", f"must be an integer in [1, 50], got {a.fills}")
+        for name, v in (("fills", a.fills), ("base_fills", a.base_fills)):
+            if v is not None and not 1 <= v <= 50:
+                raise InputError(name, f"must be an integer in [1, 50], got {v}")
         if a.lever:
             if "=" not in a.lever:
                 raise InputError("lever", f"must be param=v1,v2,..., got {a.lever!r}")
@@ -216,7 +232,7 @@ def main(argv=None):
         else:
             only = [s.strip() for s in a.only.split(",")] if a.only else None
             out = Path(a.out or RESULTS_DIR / "metering-departures" / a.fidelity)
-            path, _ = run_departures(out, a.fidelity, a.fills or 3, only, a.jobs, base)
+            path, _ = run_departures(out, a.fidelity, a.fills or 3, only, a.jobs, base, a.base_fills)
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
