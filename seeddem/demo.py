@@ -1,6 +1,6 @@
 """`make demo`: the main job on embedded defaults, written to results/demo/report.md and report.html.
 
-The default is fast (about 3 minutes on this 2-core machine, idle; it says so first):
+The default is fast (about 6 minutes on this 2-core machine; it says so first):
  1. seed models: the committed shape-fidelity report of geometry/ (pictures);
  2. the papers' own tables analysed by the study tools (PB, Box-Behnken, L4, supplementary);
  3. the cylinder lift, live at `smoke` (2 fills), then at paper 1's scale from the archives: every archived
@@ -216,7 +216,7 @@ def section_gap(out, jobs, live=False):
     return lines
 
 
-FAST_EXPECTED_S = 240      # the fast demo on a 2-core machine: measured 233 s on a fresh clone beside 2 YADE jobs (README)
+FAST_EXPECTED_S = 360      # the fast demo on a 2-core machine: 473 s on a fresh clone beside 2-3 YADE jobs (README)
 
 
 def main(argv=None):
