@@ -292,24 +292,18 @@ def rms_speed():
     return float(np.sqrt(np.mean(np.square(v)))) if v else 0.0
 
 
-# the bed over the wheel: its top is the height below which 95 % of the centres of the box's slow seeds lie
-# (slower than BED_SPEED: not the factory's seeds still falling onto it); a seed layer is the geometric mean of
-# the seed mesh's bounding box (paper 2's Table 1 equivalent diameter, 4.67 mm)
+# the bed over the wheel: its top is the height below which 95 % of the box's seed centres lie; a seed layer
+# is the geometric mean of the seed mesh's bounding box (paper 2's Table 1 equivalent diameter, 4.67 mm)
 SEED_LAYER = float(np.prod(T['mesh']['bbox_m']) ** (1.0 / 3.0))
-BED_SPEED = 0.2
 
 
 def box_state():
     """(seeds in the box, height of the bed's top above the wheel's crown in m)."""
-    ids = list(live)
-    if not ids:
+    pos = live_positions()[1]
+    if not len(pos):
         return 0, -R
-    st = [O.bodies[c].state for c in ids]
-    pos = np.array([[s.pos[0], s.pos[1], s.pos[2]] for s in st])
-    speed = np.array([s.vel.norm() for s in st])
-    inside = in_box(pos[:, [0, 2]])
-    z = pos[inside & (speed < BED_SPEED), 2]
-    return int(np.count_nonzero(inside)), (float(np.quantile(z, 0.95)) - R if len(z) else -R)
+    z = pos[in_box(pos[:, [0, 2]]), 2]
+    return int(len(z)), (float(np.quantile(z, 0.95)) - R if len(z) else -R)
 
 
 trace = []            # t, phase, seeds in box, seeds live, counted, rms speed, bed top above the crown (m)
