@@ -119,19 +119,21 @@ def test_stale_device_dir_is_named():
 @requires_yade
 @pytest.mark.slow
 def test_departures_table_and_lever_scan_on_real_runs(tmp_path):
-    """`make metering-departures` and `metering-lever` at smoke: paper 2's arm against the shallow bed, one fill
-    each, then the same two settings as a lever scan of n_seeds, which reuses both runs from the catalogue."""
+    """`make metering-departures` and `metering-lever` at smoke on a 200-seed box (cheap): paper 2's arm against
+    the union mass, one fill each, then the same two seed densities as a lever scan, which reuses both runs
+    from the catalogue."""
     from seeddem.metering import departures as D
-    out = tmp_path / "departures"
-    path, stats = D.run_departures(out, "smoke", fills=1, only=["shallow_bed"], jobs=2, log=None)
+    out, base = tmp_path / "departures", {"n_seeds": 200}
+    path, stats = D.run_departures(out, "smoke", fills=1, only=["union_mass"], jobs=2, base=base, log=None)
     assert path.exists() and (out / "departures.csv").exists()
-    base, shallow = stats["paper2"], stats["shallow_bed"]
-    assert base["n"] == shallow["n"] == 1, (base["failed"], shallow["failed"])
-    assert base["bed_layers_min"] >= 3 > shallow["bed_layers_min"]
-    d, se, pct = D.difference(shallow, base, None)
-    assert se > 0 and pct == pytest.approx(100 * d / base["mean_g_s"])
-    assert "shallow_bed" in path.read_text() and "300 seeds" in path.read_text()
-    lever_md, _ = D.run_lever(tmp_path / "lever", "n_seeds", [300, 700], "smoke", fills=1, jobs=2, log=None)
+    paper2, union = stats["paper2"], stats["union_mass"]
+    assert paper2["n"] == union["n"] == 1, (paper2["failed"], union["failed"])
+    d, se, pct = D.difference(union, paper2, None)          # one fill each: their own count noise
+    assert se > 0 and pct == pytest.approx(100 * d / paper2["mean_g_s"])
+    assert "union_mass" in path.read_text() and "1.59 x the mesh" in path.read_text()
+    rho = D.departures()["union_mass"][2]["density_seed"]
+    lever_md, _ = D.run_lever(tmp_path / "lever", "density_seed", [1083.0, rho], "smoke", fills=1, jobs=2,
+                              base=base, log=None)
     lever = json.loads((tmp_path / "lever" / "lever.json").read_text())
-    assert [s["rates_g_s"] for s in lever["stats"].values()] == [shallow["rates_g_s"], base["rates_g_s"]]
+    assert [s["rates_g_s"] for s in lever["stats"].values()] == [paper2["rates_g_s"], union["rates_g_s"]]
     assert (tmp_path / "lever" / "lever.png").stat().st_size > 0 and lever_md.exists()
