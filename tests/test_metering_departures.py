@@ -5,7 +5,6 @@ from types import SimpleNamespace
 
 import pytest
 
-from seeddem.errors import InputError
 from seeddem.metering import departures as D
 from seeddem.runs.runner import validate_params
 

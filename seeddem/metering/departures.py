@@ -22,7 +22,7 @@ import numpy as np
 from seeddem import PROJECT_ROOT, RESULTS_DIR
 from seeddem.calibration.common import parse_set
 from seeddem.errors import InputError
-from seeddem.io import atomic_savefig, atomic_write_json, atomic_write_text
+from seeddem.io import atomic_savefig, atomic_write_json
 from seeddem.metering.study import OPERATING_POINT, SCRIPT, TARGET, TIMEOUT_S
 from seeddem.papers import paperdata as P
 from seeddem.reports import tables
