@@ -221,6 +221,7 @@ def main(argv=None):
             if "=" not in a.lever:
                 raise InputError("lever", f"must be param=v1,v2,..., got {a.lever!r}")
             param, vals = a.lever.split("=", 1)
+            param = param.strip()
             try:
                 values = [float(v) for v in vals.split(",") if v.strip()]
             except ValueError:
@@ -228,7 +229,7 @@ def main(argv=None):
             if len(values) < 2:
                 raise InputError("lever", "needs at least two values")
             out = Path(a.out or RESULTS_DIR / "metering-lever" / a.fidelity / param)
-            path, v = run_lever(out, param.strip(), values, a.fidelity, a.fills or 1, a.jobs, base)
+            path, _ = run_lever(out, param, values, a.fidelity, a.fills or 1, a.jobs, base)
         else:
             only = [s.strip() for s in a.only.split(",")] if a.only else None
             out = Path(a.out or RESULTS_DIR / "metering-departures" / a.fidelity)
