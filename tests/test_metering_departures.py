@@ -64,3 +64,11 @@ def test_one_fill_arms_without_a_pool_fall_back_to_their_own_count_noise():
     assert a["within_run_se_g_s"] == pytest.approx(0.2)
     d, se, _ = D.difference(a, b, D.pooled_sd([a, b]))
     assert d == pytest.approx(1.0) and se == pytest.approx(math.sqrt(0.04 + 0.01))
+
+
+def test_rolling_friction_on_the_meter_needs_the_frequent_set_up():
+    with pytest.raises(Exception) as e:
+        validate_params("fluted_wheel.py", dict(D.OPERATING_POINT, fidelity="quick", seed=1, mur_seed_seed=0.01))
+    assert getattr(e.value, "field", None) == "pair_fix_period" and "at most 10" in str(e.value)
+    validate_params("fluted_wheel.py", dict(D.OPERATING_POINT, fidelity="quick", seed=1, mur_seed_seed=0.01,
+                                            pair_fix_period=10))

@@ -285,6 +285,11 @@ def _check_fluted_wheel(P):
         fluted_device.check_load(d, P['n_seeds'], vol, reach)
     except fluted_device.DeviceError as e:
         raise ParamError(e.field, e.message)
+    # the rolling moment is set up per contact: a contact waits up to pair_fix_period steps for it
+    if (P['mur_seed_seed'] > 0 or P['mur_seed_wall'] > 0) and P['pair_fix_period'] > 10:
+        raise ParamError('pair_fix_period', 'must be at most 10 with rolling friction on (mur_seed_seed %g, '
+                         'mur_seed_wall %g), got %d (the tiers\' 100 assume paper 2\'s none); set pair_fix_period=10'
+                         % (P['mur_seed_seed'], P['mur_seed_wall'], P['pair_fix_period']))
     return P
 
 
