@@ -72,3 +72,9 @@ def test_rolling_friction_on_the_meter_needs_the_frequent_set_up():
     assert getattr(e.value, "field", None) == "pair_fix_period" and "at most 10" in str(e.value)
     validate_params("fluted_wheel.py", dict(D.OPERATING_POINT, fidelity="quick", seed=1, mur_seed_seed=0.01,
                                             pair_fix_period=10))
+
+
+def test_an_arm_setting_wins_over_a_setting_for_every_run():
+    (name, p), = D.arm_runs("shallow_bed", {"n_seeds": 300}, "smoke", 1, base={"n_seeds": 200, "seed": 5})
+    assert name == "shallow_bed_f1" and p["n_seeds"] == 300 and p["seed"] == D.SEED_BASE
+    assert p["wheel_speed_rpm"] == D.OPERATING_POINT["wheel_speed_rpm"] and p["fidelity"] == "smoke"

@@ -60,7 +60,10 @@ def arm_runs(name, params, fidelity, fills, base=None):
     """[(run name, params)] of one arm: the operating point + base + params, fill seeds SEED_BASE + i."""
     out = []
     for i in range(fills):
-        p = dict(OPERATING_POINT, **(base or {}), **params, fidelity=fidelity, seed=SEED_BASE + i)
+        p = dict(OPERATING_POINT)
+        p.update(base or {})
+        p.update(params)                 # the arm's own setting wins over a --set for every run
+        p.update(fidelity=fidelity, seed=SEED_BASE + i)
         out.append((f"{name}_f{i + 1}", p))
     return out
 
@@ -78,7 +81,8 @@ def arm_stats(results):
     return {"n": n, "failed": [r.reason for r in results if not r.ok], "rates_g_s": rate.tolist(),
             "mean_g_s": float(rate.mean()) if n else None, "sd_g_s": sd, "within_run_se_g_s": within,
             "seeds_per_s": float(sps.mean()) if n else None,
-            "bed_layers_min": min((x.get("bed_layers_min") or math.nan) for x in ok) if n else None}
+            "bed_layers_min": min((x["bed_layers_min"] for x in ok if x.get("bed_layers_min") is not None),
+                                  default=None)}
 
 
 def _var_of_mean(arm, sd_pool):
