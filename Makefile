@@ -46,10 +46,13 @@ setup-test:
 # project's machines (AMD EPYC) the two gave different SLSQP paths; a test that differs beyond its tolerance fails.
 KERNEL_A := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo Haswell || (grep -qw avx /proc/cpuinfo 2>/dev/null && echo Sandybridge || echo Nehalem))
 KERNEL_B := Prescott
+# one test module per core (pytest-xdist): YADE runs single-threaded in the tests, so 2 cores run 2 modules
+TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 1)
+XDIST := -n $(TEST_WORKERS) --dist loadfile
 test: setup-test
-	OPENBLAS_CORETYPE=$(KERNEL_A) $(PYTEST) -q --durations=15 tests
+	OPENBLAS_CORETYPE=$(KERNEL_A) $(PYTEST) -q $(XDIST) --durations=25 tests
 	@echo "make test: the analysis-only tests again under a second numeric kernel (OPENBLAS_CORETYPE=$(KERNEL_B))"
-	OPENBLAS_CORETYPE=$(KERNEL_B) $(PYTEST) -q -m "not yade" tests
+	OPENBLAS_CORETYPE=$(KERNEL_B) $(PYTEST) -q $(XDIST) -m "not yade" tests
 
 # do the tests catch a wrong physics? three deliberate faults, each in a scratch copy (scripts/mutation_check.py)
 mutation-check: setup
@@ -57,11 +60,11 @@ mutation-check: setup
 
 # analysis-only tests (no YADE runs), for quick iteration
 test-fast: setup-test
-	$(PYTEST) -q tests -m "not yade"
+	$(PYTEST) -q $(XDIST) tests -m "not yade"
 
 # the real-YADE tests without the slow ones (marked `slow`, each minutes): the physics checks in a few minutes
 test-yade-quick: setup-test
-	$(PYTEST) -q tests -m "yade and not slow"
+	$(PYTEST) -q $(XDIST) tests -m "yade and not slow"
 
 # the papers' seeds into geometry/; STL=your.stl [N=8 UNITS=mm OUT=dir]: your own seed's clump template
 geometry: setup
