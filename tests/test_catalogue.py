@@ -183,3 +183,27 @@ def test_a_done_run_is_reused_by_another_study_and_an_adopted_one_is_not(tmp_pat
     monkeypatch.setattr(C, "code_version", lambda script: "changed-scene-code")
     again = study.run_study("single_drop.py", runs, tmp_path / "s1", catalogue=db, log=None)["a"]
     assert not again.ok and "cannot start" in again.reason
+
+
+def test_an_analysis_without_runs_finds_done_results_in_the_catalogue(tmp_path, monkeypatch):
+    """`NO_RUN=1` (study.done_results): a run done in another study, e.g. restored from an archive, is found
+    through the catalogue and copied in; a run never done is 'not run'; nothing is simulated."""
+    from seeddem.runs import runner
+    from seeddem.runs import study
+    from seeddem.io import atomic_write_json
+    monkeypatch.setattr(runner, "YADE", str(tmp_path / "no-yade"))
+    monkeypatch.setattr(C, "_YADE_VERSION", {})
+    db = tmp_path / "cat.sqlite"
+    runs = [("a", {"fidelity": "smoke", "seed": 1, "n_orientations": 2}),
+            ("b", {"fidelity": "smoke", "seed": 2, "n_orientations": 2})]
+    r = study.prepare_runs("single_drop.py", runs[:1], tmp_path / "restored")[0]
+    cat = C.Catalogue(db)
+    cat.register((tmp_path / "restored").resolve(), "a", r.key, r.script, r.full, r.comp, r.wd)
+    cat.claim(r.key, C.this_owner(), "local")
+    atomic_write_json(r.wd / "result.json", {"status": "done", "e_rebound_mean": 0.5, "wall_time_s": 1.0})
+    cat.finish(r.key, C.this_owner(), "done", "", "", 1.0, r.wd, r.wd / "yade.log")
+    res = study.done_results("single_drop.py", runs, tmp_path / "analysis", catalogue=db)
+    assert res["a"].ok and res["a"].result["e_rebound_mean"] == 0.5
+    assert (tmp_path / "analysis" / "runs" / "a" / "result.json").exists()
+    assert not res["b"].ok and res["b"].reason == "not run (--no-run)"
+    assert [a["status"] for a in cat.attempts(r.key)] == ["done"]

@@ -111,3 +111,25 @@ def test_runs_csv_feeds_the_doe_analysis(tmp_path):
     assert sorted({round(c[1], 2) for c in comp}) == [24.25, 38.17, 55.67]
     assert len(comp) == 3 * spec.replicates
     assert comp[0][9] == pytest.approx(0.08 * 24.25 / 2.02)       # ours / paper (after seeds/s, seed mass)
+
+
+def test_the_summary_quotes_ours_over_paper(tmp_path, monkeypatch):
+    """The summary's 'Ours / paper 2' line gives the ratio per setting, not paper 2's rate (a test double of
+    the simulator's results: every run reads 2x Table 9 where it prints a rate)."""
+    spec, runs = metering.design_runs("speed", "quick")
+
+    def fake_study(runs, out, jobs, timeout, log):
+        results = {}
+        for n, p in runs:
+            printed = metering.paper_rate(p["wheel_speed_rpm"], 0.003, 20)[0]
+            rate = 2.0 * printed if printed else 0.08 * p["wheel_speed_rpm"]
+            results[n] = RunResult(status="done", result={
+                "metering_rate_g_s": rate, "rate_cv": 0.1, "mass_balance_closes": True, "n_lost": 0,
+                "seeds_per_groove": 5.0, "groove_fill_fraction": 0.3, "seeds_per_s": rate / 18.4e-3,
+                "seed_mass_kg": 18.4e-6})
+        return results
+
+    monkeypatch.setattr(metering, "_run_study", fake_study)
+    text = metering.run_one_study("speed", tmp_path, fidelity="quick", log=None)["summary"].read_text()
+    line = next(s for s in text.splitlines() if "Ours / paper 2:" in s)
+    assert "24.25 r/min, r_w 3 mm, z_w 20: 2.000 (3 fills)" in line and "(mean 2.000;" in line

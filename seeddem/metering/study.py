@@ -44,7 +44,7 @@ from seeddem.errors import InputError
 from seeddem.stats.factors import load_factor_file
 from seeddem.io import atomic_savefig, atomic_write_json, atomic_write_text
 from seeddem.runs.runner import TIERS
-from seeddem.runs.study import run_study
+from seeddem.runs.study import done_results, run_study
 
 if str(YADE_SCRIPTS) not in sys.path:
     sys.path.insert(0, str(YADE_SCRIPTS))
@@ -233,6 +233,12 @@ def _bed(r):
         return ""
 
 
+COMPARISON_COLUMNS = ("Run", "Speed (r/min)", "r_w (mm)", "z_w", "Ours (g/s)", "Ours (seeds/s)", "Seed mass (mg)",
+                      "Paper 2 (g/s)", "Source", "Ours / paper",
+                      "Seeds per groove", "Groove fill (mass / (rho V_groove))", "Bed solid fraction in the box",
+                      "Paper 2's implied groove fill")
+
+
 def comparison(out, runs, results):
     """Our rate / paper 2's rate wherever the paper printed one (Table 9 first, then Table 8)."""
     rows = []
@@ -252,11 +258,7 @@ def comparison(out, runs, results):
                      r.result.get("groove_fill_fraction", "") if r.ok else "", _bed(r),
                      ref / (p.get("wheel_speed_rpm", 47.85) / 60.0) / (1e3 * p.get("density_seed", 1083.0) *
                                                                      FD.groove_volume_per_rev(FD.check(p)))])
-    h = ("Run", "Speed (r/min)", "r_w (mm)", "z_w", "Ours (g/s)", "Ours (seeds/s)", "Seed mass (mg)",
-         "Paper 2 (g/s)", "Source", "Ours / paper",
-         "Seeds per groove", "Groove fill (mass / (rho V_groove))", "Bed solid fraction in the box",
-         "Paper 2's implied groove fill")
-    tables.write_table(Path(out) / "comparison", h, rows, "Our metering rate against paper 2 (EDEM)",
+    tables.write_table(Path(out) / "comparison", COMPARISON_COLUMNS, rows, "Our metering rate against paper 2 (EDEM)",
                        formats={j: (lambda v: v if isinstance(v, str) else f"{v:.4g}") for j in (1, 4, 5, 6, 7, 9, 10, 11, 12, 13)})
     return rows
 
@@ -357,27 +359,6 @@ def _analysis_body(summary_path):
     return Path(summary_path).read_text().splitlines()[1:]
 
 
-def existing_results(out, runs):
-    """{name: RunResult} of the runs already done in ``out/runs/<name>/`` with these parameters; the others
-    as failed 'not run' (``--no-run``: analyse what a study has, e.g. one stopped at a time budget)."""
-    from seeddem.runs.runner import RunResult
-    res = {}
-    for name, p in runs:
-        f = Path(out) / "runs" / name / "result.json"
-        data = None
-        if f.exists():
-            try:
-                data = json.loads(f.read_text())
-            except ValueError:
-                data = None
-        same = data is not None and data.get("status") == "done" and all(
-            data.get("params", {}).get(k) == v for k, v in p.items())
-        res[name] = (RunResult(status="done", result=data, workdir=f.parent, returncode=0,
-                               wall_time_s=data.get("wall_time_s", 0.0)) if same else
-                     RunResult(status="failed", reason="not run (--no-run)", workdir=f.parent))
-    return res
-
-
 def speed_fit_lines(fit, points, means, replicates):
     """Summary lines of the speed sweep: the line through the per-speed means (the paper's R is over its
     speeds), the line through every run, and with replicates the lack-of-fit test against their scatter."""
@@ -427,7 +408,8 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
         return (not (known or abs(n - P.P2_TARGET_SPEED_RPM) < 1e-9), 1.0 / n)
 
     order = sorted(range(len(runs)), key=lambda i: (first(runs[i][1]), i))
-    results = _run_study([runs[i] for i in order], out, jobs, timeout, log) if run else existing_results(out, runs)
+    results = (_run_study([runs[i] for i in order], out, jobs, timeout, log) if run else
+               done_results(SCRIPT, runs, out))
     results = {n: results[n] for n, _ in runs}
     _snapshots(results)
     csv_path, head, rows = write_runs_csv(out, spec, runs, results)
@@ -467,9 +449,10 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
         lines += speed_fit_lines(fit, ok, means, spec.replicates)
     if comp:
         settings = {}                        # replicate fills of one setting: the ratio of their mean rate
+        ratio = COMPARISON_COLUMNS.index("Ours / paper")
         for r in comp:
-            if r[7] != "":
-                settings.setdefault((r[1], r[2], r[3]), []).append(r[7])
+            if r[ratio] != "":
+                settings.setdefault((r[1], r[2], r[3]), []).append(r[ratio])
         if settings:
             lines.append("Ours / paper 2: " + ", ".join(
                 f"{n:g} r/min, r_w {rw:g} mm, z_w {z}: {np.mean(v):.3f}" + (f" ({len(v)} fills)" if len(v) > 1 else "")

@@ -294,6 +294,23 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     return results
 
 
+def done_results(script, runs, study_dir, catalogue=None, validate=True):
+    """{name: RunResult} without simulating anything: each run's done result at this code version, from the
+    catalogue (any study, a restored archive) or its own directory; the others failed 'not run'."""
+    from seeddem.runs.runner import RunResult
+    study_dir = Path(study_dir)
+    items = prepare_runs(script, runs, study_dir, validate=validate)
+    cat = catmod.Catalogue(catalogue)
+    sid = str(study_dir.resolve())
+    out = {}
+    for r in items:
+        cat.register(sid, r.name, r.key, r.script, r.full, r.comp, r.wd)
+        hit = _reuse(cat, r)
+        out[r.name] = hit if hit is not None else RunResult(status="failed", reason="not run (--no-run)",
+                                                            workdir=r.wd)
+    return out
+
+
 def _reuse(cat, r):
     """A done result of this key (catalogue, any study; else a pre-catalogue key.txt cache) or None."""
     row = cat.get(r.key)
