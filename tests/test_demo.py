@@ -61,6 +61,7 @@ def test_the_fast_demo_runs_end_to_end_and_its_page_renders(tmp_path, capsys):
     md = (tmp_path / "demo" / "report.md").read_text()
     for heading in ("## 1. Seed models", "## 2. The papers' own tables", "## 3. Cylinder lift at `smoke`",
                     "### At the archived tiers", "## 4. Fluted-wheel seed meter at `smoke`",
+                    "### Paper 2's speed sweep from the archives",
                     "## 5. Sim-to-real gap diagnosis"):
         assert heading in md, heading
     dom, shot = render(tmp_path / "demo" / "report.html", tmp_path)
