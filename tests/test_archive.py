@@ -70,6 +70,7 @@ def test_a_packed_run_is_reused_after_restore_into_a_fresh_catalogue(tmp_path, n
     assert extra["fill"].startswith(str((tmp_path / "restored" / r.key).resolve()))    # a path that exists here
     row = C.Catalogue(db2).get(r.key)
     assert row["note"].startswith("restored from") and C.Catalogue(db2).attempts(r.key) == []   # never run
+    assert row["finished_at"] == rec["finished_at"] and row["host"] == rec["host"]   # the run's own date, kept
 
 
 def test_a_run_the_current_code_would_not_make_is_not_restored(tmp_path, no_yade, monkeypatch):

@@ -165,7 +165,8 @@ def restore(archives, catalogue=None, dest=None, log=sys.stderr):
             note = (f"restored from {arch} (made on {rec.get('host')} "
                     f"{time.strftime('%Y-%m-%d %H:%M', time.gmtime(rec.get('finished_at') or 0))} UTC "
                     f"for {study}/{name})")
-            cat.mark_done_adopted(key, wd, rec.get("wall_time_s"), note)
+            cat.mark_done_adopted(key, wd, rec.get("wall_time_s"), note,
+                                  made={k: rec.get(k) for k in ("host", "started_at", "finished_at")})
             out["restored"].append(key)
         for rp in sorted(arch.glob(f"*/{checkpoints.RECORD}")):
             if (rp.parent / "run.json").exists():

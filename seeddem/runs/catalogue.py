@@ -320,15 +320,18 @@ class Catalogue:
                       "ON CONFLICT(study, name) DO UPDATE SET key=excluded.key, added_at=excluded.added_at "
                       "WHERE study_runs.key != excluded.key", (str(study), name, key, now))
 
-    def mark_done_adopted(self, key, workdir, wall_time_s, note):
+    def mark_done_adopted(self, key, workdir, wall_time_s, note, made=None):
         """Record a result that exists already (made before the catalogue, by yade-batch, or restored from an
-        archive: seeddem.runs.archive) as done."""
-        now = time.time()
+        archive: seeddem.runs.archive) as done. ``made``: the host, started_at and finished_at of the run that
+        made it (an archive's record), kept so that a run packed again keeps its own date."""
+        made = made or {}
         with self.tx() as c:
             c.execute("UPDATE runs SET status='done', reason='', fault='', finished_at=?, wall_time_s=?, "
-                      "workdir=?, result_path=?, log_path=?, note=? WHERE key=? AND status != 'done'",
-                      (now, wall_time_s, str(workdir), str(Path(workdir) / "result.json"),
-                       str(Path(workdir) / "yade.log"), note, key))
+                      "workdir=?, result_path=?, log_path=?, note=?, host=COALESCE(?, host), "
+                      "started_at=COALESCE(?, started_at) WHERE key=? AND status != 'done'",
+                      (made.get("finished_at") or time.time(), wall_time_s, str(workdir),
+                       str(Path(workdir) / "result.json"), str(Path(workdir) / "yade.log"), note,
+                       made.get("host"), made.get("started_at"), key))
 
     def made_by_other_run(self, key, result_path):
         """True when the catalogue knows another run (another key: other parameters, code or YADE) that
