@@ -194,25 +194,23 @@ def section_metering(out, fidelity):
 def section_archived_metering():
     """Paper 2's speed sweep at the archived tiers: the rate per speed against Table 9, and the speed for 3.79 g/s."""
     from seeddem import PROJECT_ROOT
-    import numpy as np
     from seeddem.metering.records import archived_speed_sweeps, sweep_line
-    from seeddem.metering.study import paper_rate
+    from seeddem.metering.study import paper_rate, replicate_means
     from seeddem.papers import paperdata as P
     lines = ["", "### Paper 2's speed sweep from the archives (records, with the code version that made them)", "",
              "r_w 3 mm, z_w 20, mean ± sd over the fills; `make restore FROM=archive/<name>` then `make metering` "
              "rebuilds the study's tables and plots where today's code would make the same runs.", ""]
     sweeps = archived_speed_sweeps(PROJECT_ROOT / "archive")
     for (arch, code), sw in sorted(sweeps.items()):
-        fit, at_target = sweep_line(sw["speeds"])
+        fit, at_target = sweep_line(sw["points"])
         lines += [f"**{arch}** (code {code}, {', '.join(sorted(sw['dates']))})", "",
                   "| speed (r/min) | fills | rate (g/s) | seeds/s | paper 2 (g/s; Table 9, 3.79 at 47.85) | ours / paper 2 |",
                   "|---|---|---|---|---|---|"]
-        for n in sorted(sw["speeds"]):
-            rates, sps = sw["speeds"][n]["rates"], sw["speeds"][n]["seeds_per_s"]
+        seeds_per_s = {x: m for x, m, _, _ in replicate_means([(n, sps) for n, _, sps in sw["points"]])}
+        for n, mean, fills, sd in replicate_means([(n, rate) for n, rate, _ in sw["points"]]):
             ref = paper_rate(n, 0.003, 20)[0] or (P.P2_TARGET_RATE_G_S if n == P.P2_TARGET_SPEED_RPM else None)
-            sd = f" ± {np.std(rates, ddof=1):.3f}" if len(rates) > 1 else ""
-            lines.append(f"| {n:g} | {len(rates)} | {np.mean(rates):.3f}{sd} | {np.mean(sps):.1f} | "
-                         f"{ref if ref else '—'} | {f'{np.mean(rates) / ref:.3f}' if ref else '—'} |")
+            lines.append(f"| {n:g} | {fills} | {mean:.3f}{f' ± {sd:.3f}' if fills > 1 else ''} | "
+                         f"{seeds_per_s[n]:.1f} | {ref if ref else '—'} | {f'{mean / ref:.3f}' if ref else '—'} |")
         if fit is not None:
             lines += ["", f"Line through the means: {fit.slope:.4f} g/s per r/min, R = {fit.r:.3f}; 3.79 g/s at "
                           f"{at_target:.1f} r/min (paper 2: {P.P2_TARGET_SPEED_RPM} r/min).", ""]

@@ -24,9 +24,9 @@ def test_sweeps_group_by_code_version_and_speed_and_skip_other_studies(tmp_path)
     _run(tmp_path, "f", 38.17, 9.9, script="cylinder_lift.py")
     sweeps = archived_speed_sweeps(tmp_path)
     assert set(sweeps) == {("meter-archive", "c1"), ("meter-archive", "c2")}
-    speeds = sweeps[("meter-archive", "c1")]["speeds"]
-    assert sorted(speeds) == [24.25, 55.67] and speeds[24.25]["rates"] == [2.0, 2.2]
-    fit, at_target = sweep_line(speeds)
+    points = sweeps[("meter-archive", "c1")]["points"]
+    assert sorted((n, rate) for n, rate, _ in points) == [(24.25, 2.0), (24.25, 2.2), (55.67, 4.4)]
+    fit, at_target = sweep_line(points)
     assert fit.slope == pytest.approx((4.4 - 2.1) / (55.67 - 24.25))
     assert at_target == pytest.approx(24.25 + (3.79 - 2.1) / fit.slope)
-    assert sweep_line(sweeps[("meter-archive", "c2")]["speeds"]) == (None, None)    # one speed: no line
+    assert sweep_line(sweeps[("meter-archive", "c2")]["points"]) == (None, None)    # one speed: no line

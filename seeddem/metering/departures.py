@@ -178,7 +178,7 @@ def run_lever(out, param, values, fidelity="quick", fills=1, jobs=1, base=None, 
              _fmt(target_over_rate(s["mean_g_s"]), "{:.2f}"), "; ".join(s["failed"])] for a, s in stats.items()]
     note = (f"Tier `{fidelity}`, paper 2's operating point. {param} for {TARGET} g/s (linear between the levels): "
             f"{_fmt(at_target, '{:.4g}') or 'not bracketed'}. " +
-            (f"Fill sd pooled: {_fmt(sd_pool)} g/s." if sd_pool is not None and math.isfinite(sd_pool) else
+            (f"Fill sd pooled: {_fmt(sd_pool)} g/s." if sd_pool is not None else
              "One fill per level, so no fill sd here: each level carries the setting's fill-to-fill scatter "
              "(replicate fills: FILLS=3)."))
     tables.write_table(Path(out) / "lever", [param, "fills", "rate (g/s)", "sd (g/s)", "seeds/s",

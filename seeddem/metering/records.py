@@ -8,15 +8,14 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
-
 from seeddem import stats
+from seeddem.metering.study import replicate_means
 from seeddem.papers import paperdata as P
 
 
 def archived_speed_sweeps(archive_root):
-    """{(archive, code version): {"date", "speeds": {n: {"rates", "seeds_per_s"}}}} of the finished runs of
-    every archived speed sweep (a study whose path ends in ``/speed``) of the fluted-wheel scene."""
+    """{(archive, code version): {"dates": {...}, "points": [(speed, rate g/s, seeds/s)]}} of the finished runs
+    of every archived speed sweep (a study whose path ends in ``/speed``) of the fluted-wheel scene."""
     out = {}
     for rj in sorted(Path(archive_root).glob("*/*/run.json")):
         rec = json.loads(rj.read_text())
@@ -28,19 +27,18 @@ def archived_speed_sweeps(archive_root):
         res = json.loads(res_path.read_text())
         if res.get("status") != "done":
             continue
-        sweep = out.setdefault((rj.parent.parent.name, rec.get("code_version", "?")), {"dates": set(), "speeds": {}})
+        sweep = out.setdefault((rj.parent.parent.name, rec.get("code_version", "?")), {"dates": set(), "points": []})
         sweep["dates"].add(time.strftime("%Y-%m-%d", time.gmtime(rec.get("finished_at") or 0)))
-        point = sweep["speeds"].setdefault(float(rec["params"]["wheel_speed_rpm"]), {"rates": [], "seeds_per_s": []})
-        point["rates"].append(res["metering_rate_g_s"])
-        point["seeds_per_s"].append(res.get("seeds_per_s", float("nan")))
+        sweep["points"].append((float(rec["params"]["wheel_speed_rpm"]), res["metering_rate_g_s"],
+                                res.get("seeds_per_s", float("nan"))))
     return out
 
 
-def sweep_line(speeds):
+def sweep_line(points):
     """The line through the per-speed mean rates (as paper 2 fits its sweep): (fit, speed for 3.79 g/s), or
     (None, None) below two speeds."""
-    xs = sorted(speeds)
-    if len(xs) < 2:
+    means = replicate_means([(n, rate) for n, rate, _ in points])
+    if len(means) < 2:
         return None, None
-    fit = stats.linear_fit(xs, [float(np.mean(speeds[x]["rates"])) for x in xs])
+    fit = stats.linear_fit([m[0] for m in means], [m[1] for m in means])
     return fit, (float(stats.inverse_linear(fit, P.P2_TARGET_RATE_G_S)) if fit.slope else None)
