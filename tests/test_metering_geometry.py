@@ -124,3 +124,20 @@ def test_defaults_are_paper2():
     assert (P["kn_seed_seed"], P["kn_seed_wall"], P["cn_seed_seed"], P["cn_seed_wall"]) == (37.5e3, 74.9e3, 0.75, 1.06)
     assert P["brush_material"] == "brush" and P["density_seed"] == 1083.0
     assert "paper2" in P["template"]
+
+
+def test_the_seed_tube_catches_seeds_thrown_off_below_the_seal():
+    """A seed a groove carries round the wheel's bottom leaves it on the seal side below the axis: the tube's
+    wall there (and its ledge up to the box's left wall) keeps it in the device, and the side walls reach it."""
+    d = FD.check({})
+    L = FD.layout(d)
+    assert L["tube_left_x"] == pytest.approx(L["left_x"] - d["tube_clearance"])
+    pts = np.asarray(FD.triangles(d)["outlet"]).reshape(-1, 3)
+    on_tube = pts[np.isclose(pts[:, 0], L["tube_left_x"])]
+    assert on_tube[:, 2].max() == pytest.approx(0.0) and on_tube[:, 2].min() == pytest.approx(L["outlet_z"])
+    ledge = pts[np.isclose(pts[:, 2], 0.0) & (pts[:, 0] < L["left_x"] + 1e-12)]
+    assert ledge[:, 0].min() == pytest.approx(L["tube_left_x"]) and ledge[:, 0].max() == pytest.approx(L["left_x"])
+    side = np.asarray(FD.triangles(d)["side_walls"]).reshape(-1, 3)
+    assert side[:, 0].min() < L["tube_left_x"]
+    with pytest.raises(FD.DeviceError, match="tube_clearance"):
+        FD.check({"tube_clearance": 0.0})

@@ -12,14 +12,18 @@ outlet counts them. Profiles are 2-D polylines in the (x, z) plane, extruded ove
 y in [-L_w/2, L_w/2]; side walls at y = +-L_w/2 confine the working length.
 
     left wall  x = -(R + seal_gap), from the axis level (its closest point to the wheel) to the box top (the
-               seal side: the wheel rises there, so grooves come up empty; below it the device is open)
+               seal side: the wheel rises there, so grooves come up empty)
     brush      a strip of thickness brush_thickness at brush_angle_deg from the top towards +x, its outer end
                leaning brush_tilt_deg downstream (a scraper: a radial strip wedges seeds against the groove
                edges), its tip brush_gap above the wheel's lands
     box        between the left wall, the box top (z = box_height) and a right wall that comes down to the
                brush's outer end; its floor is the wheel and the brush's upstream face
     outlet     a roof from the brush's downstream outer corner to the casing x = R + outlet_gap, the casing
-               down to z = -(R + outlet_depth) (the seed-tube connector, open at the bottom)
+               down to z = -(R + outlet_depth) (the seed-tube connector, open at the bottom); on the seal
+               side the connector's wall x = -(R + seal_gap + tube_clearance) from the axis level down, joined
+               to the left wall by a ledge: a seed a groove carries round the wheel's bottom and throws off
+               below the seal falls into the tube (paper 2: the seeds are discharged from the box to the
+               seed falling tube connector), not out of the device
     monitor    the counting plane z = -(R + outlet_depth + monitor_offset)
 """
 import math
@@ -30,7 +34,8 @@ DEFAULTS = {
     'groove_segments': 24, 'land_segment_deg': 1.5,
     'box_height': 0.080, 'seal_gap': 0.001,
     'brush_angle_deg': 40.0, 'brush_tilt_deg': 30.0, 'brush_gap': 0.003, 'brush_length': 0.012, 'brush_thickness': 0.004,
-    'outlet_gap': 0.010, 'outlet_depth': 0.015, 'monitor_offset': 0.010, 'max_facet': 0.010,
+    'outlet_gap': 0.010, 'outlet_depth': 0.015, 'tube_clearance': 0.010, 'monitor_offset': 0.010,
+    'max_facet': 0.010,
 }
 KEYS = tuple(DEFAULTS)
 #: settled packing fraction of seed clumps assumed by the box-capacity check (random loose packing of
@@ -67,7 +72,7 @@ def check(params=None):
     d = merged(params)
     R = d['wheel_diameter'] / 2
     for k in ('wheel_diameter', 'wheel_length', 'box_height', 'brush_length', 'brush_thickness',
-              'outlet_gap', 'outlet_depth', 'monitor_offset', 'max_facet'):
+              'outlet_gap', 'outlet_depth', 'tube_clearance', 'monitor_offset', 'max_facet'):
         v = d[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise DeviceError(k, 'must be a number > 0 (m), got %r' % (v,))
@@ -139,14 +144,15 @@ def layout(d):
     left_x = -(R + d['seal_gap'])
     z_out = -(R + d['outlet_depth'])
     casing_x = R + d['outlet_gap']
+    tube_left_x = left_x - d['tube_clearance']
     return {
         'R': R, 'brush': brush, 'brush_u': u, 'brush_t': t,
         'left_x': left_x, 'box_top_z': d['box_height'],
         'box_right_x': brush[1][0], 'brush_outer_z': brush[1][1],
         'roof_z': brush[2][1], 'roof_left_x': brush[2][0], 'roof_right_x': casing_x, 'casing_x': casing_x,
-        'outlet_z': z_out, 'monitor_z': z_out - d['monitor_offset'],
+        'outlet_z': z_out, 'monitor_z': z_out - d['monitor_offset'], 'tube_left_x': tube_left_x,
         'y_half': d['wheel_length'] / 2,
-        'x_min': left_x, 'x_max': max(casing_x, brush[2][0]), 'z_max': d['box_height'],
+        'x_min': tube_left_x, 'x_max': max(casing_x, brush[2][0]), 'z_max': d['box_height'],
     }
 
 
@@ -290,7 +296,7 @@ def _caps(poly, y0, y1, centre):
 def triangles(params=None):
     """{part: [(p1, p2, p3), ...]} in metres. Closed solids: 'wheel' (lateral surface 'wheel_surface' +
     'wheel_caps'), 'brush' ('brush_surface' + 'brush_caps'). Open surfaces: 'box' (left wall, right wall),
-    'outlet' (roof, casing), 'side_walls'. The caps lie on the side walls; scenes leave them out."""
+    'outlet' (roof, casing, the tube's seal-side wall and ledge), 'side_walls'. The caps lie on the side walls; scenes leave them out."""
     d = check(params)
     L = layout(d)
     yh = L['y_half']
@@ -319,6 +325,7 @@ def triangles(params=None):
     left = [(L['left_x'], 0.0), (L['left_x'], L['box_top_z'])]
     right = [(L['box_right_x'], L['box_top_z']), (L['box_right_x'], L['brush_outer_z'])]
     outlet = [(L['roof_left_x'], L['roof_z']), (L['casing_x'], L['roof_z']), (L['casing_x'], L['outlet_z'])]
+    tube_left = [(L['left_x'], 0.0), (L['tube_left_x'], 0.0), (L['tube_left_x'], L['outlet_z'])]
     x0, x1 = L['x_min'] - 0.002, L['x_max'] + 0.002
     z0, z1 = L['outlet_z'], L['box_top_z']
     side = []
@@ -334,7 +341,7 @@ def triangles(params=None):
         'brush_surface': bsurf,
         'brush_caps': _caps(bpoly, -yh, yh, bc),
         'box': _extrude(left, -yh, yh, False, ml) + _extrude(right, -yh, yh, False, ml),
-        'outlet': _extrude(outlet, -yh, yh, False, ml),
+        'outlet': _extrude(outlet, -yh, yh, False, ml) + _extrude(tube_left, -yh, yh, False, ml),
         'side_walls': side,
     }
 

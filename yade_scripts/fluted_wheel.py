@@ -208,7 +208,9 @@ def factory(force=False):
     return len(free)
 
 
-X_LO, X_HI = L['left_x'] - 0.003, L['x_max'] + 0.003
+# the domain, 3 mm outside the walls: the box's left wall above the axis, the tube's below it; below the
+# outlet the seeds fall freely to the counting plane
+X_BOX_LO, X_TUBE_LO, X_HI = L['left_x'] - 0.003, L['tube_left_x'] - 0.003, L['x_max'] + 0.003
 Z_TOP = L['box_top_z'] + 0.05
 ZMON = L['monitor_z']
 
@@ -232,7 +234,8 @@ def count():
             events.append([t, s.mass, x])
             out.append(c)
             n_counted_after_pass[0] += c in bristles.passed
-        elif z > Z_TOP or (z > 0 and (x < X_LO or x > X_HI)) or (z > L['outlet_z'] and abs(y) > YH + 1e-3):
+        elif z > Z_TOP or (z > L['outlet_z'] and (x < (X_BOX_LO if z > 0 else X_TUBE_LO) or x > X_HI
+                                                   or abs(y) > YH + 1e-3)):
             lost.append([t, 'left the domain', x, y, z] + list(last_seen.get(c, (None,) * 3)) + [c in bristles.passed])
             out.append(c)
         else:
@@ -292,18 +295,24 @@ def rms_speed():
     return float(np.sqrt(np.mean(np.square(v)))) if v else 0.0
 
 
-# the bed over the wheel: its top is the height below which 95 % of the box's seed centres lie; a seed layer
-# is the geometric mean of the seed mesh's bounding box (paper 2's Table 1 equivalent diameter, 4.67 mm)
+# the bed over the wheel: its top is the height below which 95 % of the centres of the box's slow seeds lie
+# (slower than BED_SPEED: not the factory's seeds still falling onto it); a seed layer is the geometric mean of
+# the seed mesh's bounding box (paper 2's Table 1 equivalent diameter, 4.67 mm)
 SEED_LAYER = float(np.prod(T['mesh']['bbox_m']) ** (1.0 / 3.0))
+BED_SPEED = 0.2
 
 
 def box_state():
     """(seeds in the box, height of the bed's top above the wheel's crown in m)."""
-    pos = live_positions()[1]
-    if not len(pos):
+    ids = list(live)
+    if not ids:
         return 0, -R
-    z = pos[in_box(pos[:, [0, 2]]), 2]
-    return int(len(z)), (float(np.quantile(z, 0.95)) - R if len(z) else -R)
+    st = [O.bodies[c].state for c in ids]
+    pos = np.array([[s.pos[0], s.pos[1], s.pos[2]] for s in st])
+    speed = np.array([s.vel.norm() for s in st])
+    inside = in_box(pos[:, [0, 2]])
+    z = pos[inside & (speed < BED_SPEED), 2]
+    return int(np.count_nonzero(inside)), (float(np.quantile(z, 0.95)) - R if len(z) else -R)
 
 
 trace = []            # t, phase, seeds in box, seeds live, counted, rms speed, bed top above the crown (m)

@@ -217,6 +217,9 @@ FLUTED_WHEEL = {
     'brush_thickness': Param(0.004, 0.0005, 0.05, unit='m', doc='thickness of the brush strip'),
     'outlet_gap': Param(0.010, 0.001, 0.2, unit='m', doc='outlet casing clearance beside the wheel'),
     'outlet_depth': Param(0.015, 0.001, 0.5, unit='m', doc='casing (seed-tube connector) below the wheel'),
+    'tube_clearance': Param(0.010, 0.001, 0.2, unit='m',
+                            doc='seed-tube connector wall on the seal side, this far outside the box\'s left wall '
+                                '(catches seeds thrown off below the seal)'),
     'monitor_offset': Param(0.010, 0.001, 0.5, unit='m', doc='counting plane below the outlet'),
     'max_facet': Param(0.010, 0.001, 0.5, unit='m', doc='largest facet edge on the walls'),
     'device_dir': Param('', kind=str, doc='load the device from the STL files of seeddem.metering_geometry in '

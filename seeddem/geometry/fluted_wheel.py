@@ -232,7 +232,7 @@ def main(argv=None):
     ap.add_argument("--out", default=str(DEVICE_DIR))
     mm_keys = {"wheel_diameter": 60, "wheel_length": 20, "groove_radius": 3, "box_height": 80, "seal_gap": 1,
                "brush_gap": 0.5, "brush_length": 12, "brush_thickness": 4, "outlet_gap": 10, "outlet_depth": 15,
-               "monitor_offset": 10}
+               "tube_clearance": 10, "monitor_offset": 10}
     for k in mm_keys:
         ap.add_argument("--" + k.replace("_", "-") + "-mm", type=float, default=None, dest=k,
                         help=f"{k} in mm (default {1e3 * FD.DEFAULTS[k]:g})")
