@@ -18,11 +18,11 @@ def test_the_full_cone_tier_builds_and_checkpoints_at_scale(tmp_path):
                                        "max_wall_s": 60}, tmp_path, timeout=900)
     assert not r.ok and r.reason.startswith("timeout: wall time above max_wall_s"), r.reason
     log = (tmp_path / "yade.log").read_text()
-    assert "cylinder_lift: 8000 seeds of 4 spheres" in log
+    assert "cylinder_lift: 8000 seeds of 8 spheres" in log
     ptr = checkpoints.info(tmp_path)
     assert ptr is not None and ptr["k"] >= 1 and ptr["phase"] == "fill", ptr
     scene = tmp_path / "checkpoint" / ptr["scene_file"]
-    assert scene.stat().st_size > 1e6                      # 40 000 bodies: the whole scene, compressed
+    assert scene.stat().st_size > 1e6                      # 72 000 bodies: the whole scene, compressed
     params = json.loads((tmp_path / "params.json").read_text())
     assert params["fidelity"] == "full_cone"
     print(f"full cone: checkpoint {ptr['k']} at t = {ptr['sim_time_s']:.3f} s, {scene.stat().st_size / 1e6:.1f} MB")

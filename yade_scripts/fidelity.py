@@ -27,11 +27,12 @@ _VALUES = {
                   'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.05, 'pair_fix_period': 30},
         # full_cone: 8000 seeds poured (the loose lattice stands in a temporary cylinder above the brim),
         # settled, struck off at the brim (about 7 500 stay: paper 1's "about 7 000"), lifted at paper 1's
-        # 0.02 m/s. fit4 and modulus x 0.001 are what makes it affordable (CPU ~ seeds^1.54, steps ~
-        # scale^0.41); their cost in degrees at quick is in docs/VALIDATION.md ("The full-cone tier").
-        # A checkpoint every 0.5 s of simulated time (~5 min of wall time), so a run outlives a session.
-        'full_cone': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_fit4.json',
-                      'modulus_scale': 0.001, 'dt_factor': 3.0, 'lift_speed': 0.02, 'pair_fix_period': 30,
+        # 0.02 m/s. Seed model and stiffness from the quick side-by-sides, 6 paired fills each
+        # (docs/VALIDATION.md, "The full-cone tier"): fit4 reads 2.69 +- 0.63 deg below fit8 and modulus
+        # x 0.001 1.51 +- 0.35 deg below x 0.01, both beyond one fill's scatter (~0.8 deg), so the cheaper
+        # shortcuts are refused. A checkpoint every 0.5 s of simulated time, so a run outlives a session.
+        'full_cone': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_fit8.json',
+                      'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.02, 'pair_fix_period': 30,
                       'checkpoint_every_sim_s': 0.5, 'fill_max_time': 3.0},
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
                   'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 30},
