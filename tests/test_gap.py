@@ -377,6 +377,8 @@ def test_heldout_studentises_and_skips_unidentifiable_folds():
     assert H['z_before'][0] == pytest.approx(3.0 / math.sqrt(1.5))
     assert H['z_before'][1] == pytest.approx(-1.5 / math.sqrt(1.5))       # offset (3 + 0) / 2 = 1.5
     assert H['folds'] == 4 and not H['skipped']
+    # the raw prediction error, not z times the row's sigma: row 0 is predicted 0, so its error is 3 (z 2.45)
+    assert H['error_before'][0] == pytest.approx(3.0) and H['error_before'][1] == pytest.approx(-1.5)
     # only row 0 sees the parameter: holding it out leaves nothing to fit it on
     H = D.heldout(e0, np.array([[1.0], [0.0], [0.0], [0.0]]), np.eye(4), None)
     assert H['folds'] == 3 and len(H['skipped']) == 1 and H['skipped'][0][0] == [0]

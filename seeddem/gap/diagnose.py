@@ -409,13 +409,14 @@ def heldout(e0, Jsc, C, best, mask=None, k_full=None):
     before and after, with its reason. Rows where the best effect's signature is unknown take no part.
     gap = rms of the studentised held-out residuals; shrink = excess_shrink (the gap above the noise floor).
     Returns dict(z_before, z_after, gap_before, gap_after, shrink, shrink_raw, excess_before, excess_after,
-    skipped [(rows, reason)], folds, mode, z_before_all / gap_before_all: the baseline's prediction on every
+    skipped [(rows, reason)], folds, mode, error_before (the baseline's raw prediction error y - y_hat, in the
+    row's units: the predicted value is y - error), z_before_all / gap_before_all: the baseline's prediction on every
     fold it can identify, the ones skipped only because the effect is not identifiable there included)."""
     n = len(e0)
     C = np.asarray(C, float)
     known = best['known'] if best is not None else np.ones(n, bool)
     sets = [np.array([i]) for i in np.flatnonzero(known)] if mask is None else [np.flatnonzero(mask & known)]
-    zb, za, zb_all = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    zb, za, zb_all, eb = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     skipped, folds = [], 0
     if k_full is None:
         W = whitener(C[np.ix_(known, known)])
@@ -452,6 +453,7 @@ def heldout(e0, Jsc, C, best, mask=None, k_full=None):
             continue
         folds += 1
         zb[held] = zb_all[held]
+        eb[held] = e0[held] - Jsc[held] @ u
         if best is None:
             za[held] = zb[held]
             continue
@@ -468,7 +470,7 @@ def heldout(e0, Jsc, C, best, mask=None, k_full=None):
         za[held] = (e0[held] - g(f['s'])[held] - Jsc[held] @ f['u']) / sd_a
     ok = ~np.isnan(zb) & ~np.isnan(za)
     gb, ga = (rms(zb[ok]), rms(za[ok])) if ok.any() else (float('nan'), float('nan'))
-    return dict(z_before=zb, z_after=za, gap_before=gb, gap_after=ga, shrink=excess_shrink(gb, ga),
+    return dict(z_before=zb, z_after=za, error_before=eb, gap_before=gb, gap_after=ga, shrink=excess_shrink(gb, ga),
                 z_before_all=zb_all, gap_before_all=rms(zb_all[~np.isnan(zb_all)]) if (~np.isnan(zb_all)).any()
                 else float('nan'),
                 shrink_raw=(1 - ga / gb) if gb > 0 else float('nan'), excess_before=excess_gap(gb),

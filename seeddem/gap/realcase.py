@@ -36,11 +36,13 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None):
                                             '%.0f %%' % (100 * H['shrink']) if H['shrink'] == H['shrink'] else '—',
                                             res['base']['chi2'], res['base']['dof'], path, path))
         if hold == ['lift']:
-            lift = [(r, z) for r, z in zip(res['rows'], H['z_before']) if r.experiment == 'lift']
-            for r, z in lift:
-                pred = r.mean - z * res['sigma'][res['rows'].index(r)]
+            # the predicted value is the measurement minus the raw prediction error (z is that error over the
+            # predictive sd, not over the measurement's sigma)
+            lift = [(r, z, e) for r, z, e in zip(res['rows'], H['z_before'], H['error_before'])
+                    if r.experiment == 'lift']
+            for r, z, e in lift:
                 lines.append('  Predicted repose angle from the single-seed tests: %.2f deg (smoke model) against '
-                             'the measured %.2f ± %.2f deg (%+.1f sigma).' % (pred, r.mean, r.sd, -z))
+                             'the measured %.2f ± %.2f deg (%+.1f predictive sd).' % (r.mean - e, r.mean, r.sd, -z))
     lines.append('')
     if effects is not None:
         lines.append('Candidates tested: %s.' % ', '.join(effects))
