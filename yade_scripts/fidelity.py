@@ -30,10 +30,12 @@ _VALUES = {
         # 0.02 m/s. Seed model and stiffness from the quick side-by-sides, 6 paired fills each
         # (docs/VALIDATION.md, "The full-cone tier"): fit4 reads 2.69 +- 0.63 deg below fit8 and modulus
         # x 0.001 1.51 +- 0.35 deg below x 0.01, both beyond one fill's scatter (~0.8 deg), so the cheaper
-        # shortcuts are refused. A checkpoint every 0.5 s of simulated time, so a run outlives a session.
+        # shortcuts are refused, and so is dt_factor 5 (-1.15 +- 0.60 deg). The rest ends on the pile
+        # (rest_basis 'pile'): over 29 quick piles it reads -0.07 +- 0.04 deg from the every-seed criterion.
+        # A checkpoint every 0.5 s of simulated time, so a run outlives a session.
         'full_cone': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_fit8.json',
                       'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.02, 'pair_fix_period': 30,
-                      'checkpoint_every_sim_s': 0.5, 'fill_max_time': 3.0},
+                      'rest_basis': 'pile', 'checkpoint_every_sim_s': 0.5, 'fill_max_time': 3.0},
         'paper': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_paper.json',
                   'modulus_scale': 0.1, 'lift_speed': 0.02, 'pair_fix_period': 30},
     },
