@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: test-yade-quick lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: test-yade-quick profile-checkpoint lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -34,6 +34,7 @@ help:
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
 	@echo "make archive-export FROM=archive/name STUDY=dir TO=runs.csv [DESIGN=f.toml] - an archived study as a run table"
 	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
+	@echo "make profile-checkpoint STATE=.../checkpoint/state-N.bin.gz [NSTEPS=100 BENCH_THREADS=1,2] - steps/s and engine shares of a long run at its checkpoint"
 
 setup:
 	@./scripts/setup.sh
@@ -148,6 +149,7 @@ SCENES ?= lift,metering
 TIERS ?= smoke,quick
 REPEATS ?= 3
 BENCH_THREADS ?= 1,2
+comma := ,
 bench: setup
 	$(PY) -m seeddem.bench.scenes --scenes $(SCENES) --tiers $(TIERS) --repeats $(REPEATS) --threads $(BENCH_THREADS)
 
@@ -234,6 +236,12 @@ study: setup
 check-input: setup
 	@test -n "$(KIND)" -a -n "$(FILE)" || { echo "usage: make check-input KIND=params|factors|table|template|observations FILE=path [SCENE=name]"; exit 2; }
 	@$(PY) -m seeddem.runs.validation $(KIND) $(FILE) $(if $(SCENE),--scene $(SCENE))
+
+# steps/s and engine shares of a saved scene (a long run's checkpoint) at 1 and 2 threads, without the hours before it
+profile-checkpoint: setup
+	@test -n "$(STATE)" || { echo "usage: make profile-checkpoint STATE=results/.../checkpoint/state-000002.bin.gz [NSTEPS=100 BENCH_THREADS=1,2]"; exit 2; }
+	@for j in $(subst $(comma), ,$(BENCH_THREADS)); do echo "threads $$j:"; STATE=$(abspath $(STATE)) NSTEPS=$(or $(NSTEPS),100) \
+	  yade -j$$j -n -x yade_scripts/profile_checkpoint.py 2>&1 | grep PROFILE; done
 
 bench-runner: setup
 	$(PY) -m seeddem.bench.runner --runs $(or $(RUNS),8) --jobs $(or $(filter-out 1,$(JOBS)),2)

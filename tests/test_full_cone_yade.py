@@ -3,11 +3,15 @@ at that scale: a run with a short checkpoint period and a wall-time guard builds
 during the fill and stops with its reason, the checkpoint left for a resume. The whole run (hours) is not a
 test: docs/VALIDATION.md has its figures."""
 import json
+import os
+import re
+import subprocess
 
 import pytest
 
 from conftest import requires_yade
 from seeddem.runs import checkpoints
+from seeddem import YADE_SCRIPTS
 from seeddem.runs.runner import run_scene
 
 
@@ -26,3 +30,11 @@ def test_the_full_cone_tier_builds_and_checkpoints_at_scale(tmp_path):
     params = json.loads((tmp_path / "params.json").read_text())
     assert params["fidelity"] == "full_cone"
     print(f"full cone: checkpoint {ptr['k']} at t = {ptr['sim_time_s']:.3f} s, {scene.stat().st_size / 1e6:.1f} MB")
+    # the checkpoint can be profiled without the run before it (make profile-checkpoint): real steps, every engine
+    env = dict(os.environ, STATE=str(scene), NSTEPS="5")
+    out = subprocess.run(["yade", "-j1", "-n", "-x", str(YADE_SCRIPTS / "profile_checkpoint.py")], env=env,
+                         capture_output=True, text=True, timeout=600)
+    lines = [l for l in (out.stdout + out.stderr).splitlines() if l.startswith("PROFILE")]
+    m = re.search(r"5 steps in [0-9.]+ s wall -> ([0-9.]+) steps/s.* ([0-9]+) bodies", lines[0]) if lines else None
+    assert m and float(m.group(1)) > 0 and int(m.group(2)) > 8000 * 8, out.stdout[-2000:] + out.stderr[-2000:]
+    assert any("iloop" in l for l in lines) and any("newton" in l for l in lines)
