@@ -241,7 +241,7 @@ check-input: setup
 profile-checkpoint: setup
 	@test -n "$(STATE)" || { echo "usage: make profile-checkpoint STATE=results/.../checkpoint/state-000002.bin.gz [NSTEPS=100 BENCH_THREADS=1,2]"; exit 2; }
 	@for j in $(subst $(comma), ,$(BENCH_THREADS)); do echo "threads $$j:"; STATE=$(abspath $(STATE)) NSTEPS=$(or $(NSTEPS),100) \
-	  yade -j$$j -n -x yade_scripts/profile_checkpoint.py 2>&1 | grep PROFILE; done
+	  $${SEEDDEM_YADE:-yade} -j$$j -n -x yade_scripts/profile_checkpoint.py 2>&1 | grep PROFILE; done
 
 bench-runner: setup
 	$(PY) -m seeddem.bench.runner --runs $(or $(RUNS),8) --jobs $(or $(filter-out 1,$(JOBS)),2)

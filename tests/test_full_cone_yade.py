@@ -12,7 +12,7 @@ import pytest
 from conftest import requires_yade
 from seeddem.runs import checkpoints
 from seeddem import YADE_SCRIPTS
-from seeddem.runs.runner import run_scene
+from seeddem.runs.runner import YADE, run_scene
 
 
 @requires_yade
@@ -32,7 +32,7 @@ def test_the_full_cone_tier_builds_and_checkpoints_at_scale(tmp_path):
     print(f"full cone: checkpoint {ptr['k']} at t = {ptr['sim_time_s']:.3f} s, {scene.stat().st_size / 1e6:.1f} MB")
     # the checkpoint can be profiled without the run before it (make profile-checkpoint): real steps, every engine
     env = dict(os.environ, STATE=str(scene), NSTEPS="5")
-    out = subprocess.run(["yade", "-j1", "-n", "-x", str(YADE_SCRIPTS / "profile_checkpoint.py")], env=env,
+    out = subprocess.run([YADE, "-j1", "-n", "-x", str(YADE_SCRIPTS / "profile_checkpoint.py")], env=env,
                          capture_output=True, text=True, timeout=600)
     lines = [l for l in (out.stdout + out.stderr).splitlines() if l.startswith("PROFILE")]
     m = re.search(r"5 steps in [0-9.]+ s wall -> ([0-9.]+) steps/s.* ([0-9]+) bodies", lines[0]) if lines else None

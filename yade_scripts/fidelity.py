@@ -32,7 +32,8 @@ _VALUES = {
         # x 0.001 1.51 +- 0.35 deg below x 0.01, both beyond one fill's scatter (~0.8 deg), so the cheaper
         # shortcuts are refused, and so is dt_factor 5 (-1.15 +- 0.60 deg). The rest ends on the pile
         # (rest_basis 'pile'): over 29 quick piles it reads -0.07 +- 0.04 deg from the every-seed criterion.
-        # A checkpoint every 0.2 s of simulated time (10-20 min of wall time at 1 thread), so a run outlives a session.
+        # A checkpoint every 0.2 s of simulated time (10-20 min of wall time at 1 thread): a run outlives
+        # a session.
         'full_cone': {'n_seeds': 8000, 'template': 'geometry/templates/paper1_fit8.json',
                       'modulus_scale': 0.01, 'dt_factor': 3.0, 'lift_speed': 0.02, 'pair_fix_period': 30,
                       'rest_basis': 'pile', 'checkpoint_every_sim_s': 0.2, 'fill_max_time': 3.0},

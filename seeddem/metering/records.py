@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from seeddem import stats
-from seeddem.metering.study import replicate_means
+from seeddem.metering.study import line_through_means
 from seeddem.papers import paperdata as P
 
 
@@ -35,10 +35,8 @@ def archived_speed_sweeps(archive_root):
 
 
 def sweep_line(points):
-    """The line through the per-speed mean rates (as paper 2 fits its sweep): (fit, speed for 3.79 g/s), or
-    (None, None) below two speeds."""
-    means = replicate_means([(n, rate) for n, rate, _ in points])
-    if len(means) < 2:
+    """The line through the per-speed mean rates: (fit, speed for 3.79 g/s), or (None, None) below two speeds."""
+    _, fit = line_through_means([(n, rate) for n, rate, _ in points])
+    if fit is None:
         return None, None
-    fit = stats.linear_fit([m[0] for m in means], [m[1] for m in means])
     return fit, (float(stats.inverse_linear(fit, P.P2_TARGET_RATE_G_S)) if fit.slope else None)

@@ -106,6 +106,14 @@ def replicate_means(points):
             for x, ys in sorted(groups.items())]
 
 
+def line_through_means(points):
+    """[(x, y)] -> (replicate_means, the least-squares line through the per-x means, as paper 2 fits its speed
+    sweep); the line is None below two distinct x."""
+    means = replicate_means(points)
+    fit = stats.linear_fit([m[0] for m in means], [m[1] for m in means]) if len(means) >= 2 else None
+    return means, fit
+
+
 def snapshot_png(result, path):
     """Side view (x-z) of the device in operation from the scene's mid-window snapshot (seed spheres,
     coloured by depth y) with the device outline (wheel turned to the snapshot angle)."""
@@ -440,9 +448,7 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     fit = None
     if study == "speed":
         ok = [(p["wheel_speed_rpm"], results[n].result[RESPONSE]) for n, p in runs if results[n].ok]
-        means = replicate_means(ok)
-        if len(means) >= 2:
-            fit = stats.linear_fit([m[0] for m in means], [m[1] for m in means])
+        means, fit = line_through_means(ok)
     rate_plot(out, runs, results, spec, fit)
     lines += _balance_lines(runs, results) + _trend_lines(runs, results)
     if fit is not None:
