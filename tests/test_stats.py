@@ -199,6 +199,20 @@ def test_range_analysis_min_max_and_unequal_counts():
         stats.range_analysis(lv, y, goal="best")
 
 
+def test_range_analysis_se_of_R_from_replicates():
+    l4 = np.array([[1, 1, 1], [1, 2, 2], [2, 1, 2], [2, 2, 1]])
+    assert np.all(np.isnan(stats.range_analysis(l4, [1.0, 2.0, 3.0, 4.0]).R_se))     # one run per row
+    lv = np.vstack([l4, l4])
+    y = np.array([1.0, 2.0, 3.0, 4.0, 1.2, 2.4, 2.8, 4.0])    # second fills: +0.2, +0.4, -0.2, 0
+    ra = stats.range_analysis(lv, y)
+    # pooled within-row variance: (0.02 + 0.08 + 0.02 + 0) / 4 rows of 1 df each; each k averages 4 runs
+    s = np.sqrt((0.02 + 0.08 + 0.02) / 4)
+    assert ra.replicate_dof == 4
+    assert np.allclose(ra.R_se, s * np.sqrt(1 / 4 + 1 / 4))
+    h, rows = tables.range_analysis_rows(ra, ["A", "B", "C"])
+    assert [r for r in rows if r[0].startswith("se(R)")][0][1] == pytest.approx(ra.R_se[0])
+
+
 def test_linear_fit_and_inverse():
     x = np.array([1.0, 2.0, 3.0, 4.0])
     y = 0.5 + 2.0 * x + np.array([0.01, -0.02, 0.02, -0.01])

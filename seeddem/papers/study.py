@@ -294,15 +294,30 @@ def analyse_orthogonal(spec, data, out, lines):
                        formats={j: (lambda v: v if isinstance(v, str) else f"{v:.4g}") for j in range(1, len(h))})
     plots.main_effects_plot(out / "main_effects.png", names, levels, y, spec.response, "Level means (k)")
     alias = ""
-    if coded.shape == (4, 3):
-        prod = coded[:, 0] * coded[:, 1] * coded[:, 2]
+    design_rows = np.unique(coded, axis=0)      # the L4's rows (replicate runs repeat them)
+    if design_rows.shape == (4, 3):
+        prod = design_rows[:, 0] * design_rows[:, 1] * design_rows[:, 2]
         if np.all(prod == prod[0]):
             alias = (f" In L4(2^3) the third column is {'-' if prod[0] < 0 else ''}"
                      f"{names[0]}x{names[1]}: its 'effect' is the {names[0]}{names[1]} interaction, not {names[2]} alone.")
-    lines += ["Range analysis: R = " + ", ".join(f"{n} {r:.4g}" for n, r in zip(names, ra.R)) +
+    replicated = ra.R_se is not None and np.all(np.isfinite(ra.R_se))
+    lines += ["Range analysis: R = " + ", ".join(f"{n} {r:.4g}" + (f" ± {se:.2g}" if replicated else "")
+                                              for n, r, se in zip(names, ra.R, ra.R_se)) +
               f"; order {' > '.join(names[j] for j in ra.order)}; optimum ({goal}) "
-              + "".join(f"{names[j]}{int(ra.optimal[j])}" for j in ra.order) + "." + alias]
+              + "".join(f"{names[j]}{int(ra.optimal[j])}" for j in ra.order) + "." + alias
+              + (" " + order_resolution(ra, names) if replicated else "")]
     return ra
+
+
+def order_resolution(ra, names):
+    """Which steps of the factor order the replicates resolve: R_a - R_b against twice its se (a 2-level
+    orthogonal array's contrasts are independent, so the se of a difference adds in quadrature)."""
+    steps = []
+    for a, b in zip(ra.order, ra.order[1:]):
+        d, se = ra.R[a] - ra.R[b], float(np.hypot(ra.R_se[a], ra.R_se[b]))
+        steps.append(f"R{names[a]} - R{names[b]} = {d:.3g} ± {se:.2g} "
+                     f"({'resolved' if d > 2 * se else 'not resolved'} at 2 se)")
+    return f"Replicates ({ra.replicate_dof} df): " + "; ".join(steps) + "."
 
 
 def _line_groups(spec, data):

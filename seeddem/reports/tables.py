@@ -200,6 +200,8 @@ def range_analysis_rows(ra, names, level_values=None):
     for i, L in enumerate(ra.levels):
         rows.append([f"k{int(L)}"] + [ra.k[i, j] for j in range(len(names))])
     rows.append(["R"] + list(ra.R))
+    if ra.R_se is not None and np.all(np.isfinite(ra.R_se)):
+        rows.append([f"se(R), {ra.replicate_dof} df of replicates"] + list(ra.R_se))
     order = " > ".join(names[j] for j in ra.order)
     best = []
     for j, n in enumerate(names):

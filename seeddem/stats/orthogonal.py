@@ -17,6 +17,8 @@ class RangeAnalysis:
     order: tuple             # factor indices by decreasing R
     optimal: tuple           # best level of each factor
     goal: str
+    R_se: np.ndarray = None  # (n_factors,) standard error of R from replicate runs (NaN without replicates)
+    replicate_dof: int = 0   # degrees of freedom of the pooled replicate variance behind R_se
 
 
 def range_analysis(levels_matrix, y, goal="max"):
@@ -38,7 +40,25 @@ def range_analysis(levels_matrix, y, goal="max"):
     pick = np.nanargmax if goal == "max" else np.nanargmin
     optimal = tuple(levels[pick(k[:, j])].item() for j in range(lv.shape[1]))
     order = tuple(int(i) for i in np.argsort(-R, kind="stable"))
-    return RangeAnalysis(levels, K, k, R, order, optimal, goal)
+    s, dof = replicate_sd(lv, y)
+    R_se = np.full(lv.shape[1], np.nan)
+    for j in range(lv.shape[1]):
+        hi, lo = levels[np.nanargmax(k[:, j])], levels[np.nanargmin(k[:, j])]
+        R_se[j] = s * np.sqrt(1 / np.sum(lv[:, j] == hi) + 1 / np.sum(lv[:, j] == lo))
+    return RangeAnalysis(levels, K, k, R, order, optimal, goal, R_se, dof)
+
+
+def replicate_sd(levels_matrix, y):
+    """(pooled sd of y between runs of the same design row, its degrees of freedom); (NaN, 0) without
+    replicates. It is the run-to-run noise behind each k, so se(R) = sd sqrt(1/n_max + 1/n_min) over the runs
+    at the two levels whose means span R (an orthogonal array's columns are balanced, so the other factors
+    average out of both means alike)."""
+    rows = {}
+    for row, v in zip(map(tuple, np.asarray(levels_matrix)), np.asarray(y, float)):
+        rows.setdefault(row, []).append(v)
+    ss = sum(float(np.sum((np.array(v) - np.mean(v)) ** 2)) for v in rows.values())
+    dof = sum(len(v) - 1 for v in rows.values())
+    return (float(np.sqrt(ss / dof)), dof) if dof else (float("nan"), 0)
 
 
 @dataclass(frozen=True)
