@@ -78,3 +78,12 @@ def test_an_arm_setting_wins_over_a_setting_for_every_run():
     (name, p), = D.arm_runs("shallow_bed", {"n_seeds": 300}, "smoke", 1, base={"n_seeds": 200, "seed": 5})
     assert name == "shallow_bed_f1" and p["n_seeds"] == 300 and p["seed"] == D.SEED_BASE
     assert p["wheel_speed_rpm"] == D.OPERATING_POINT["wheel_speed_rpm"] and p["fidelity"] == "smoke"
+
+
+def test_lever_compares_each_level_with_paper2_at_its_own_setting():
+    op = dict(D.OPERATING_POINT)
+    assert D.paper2_rate_of(op) == pytest.approx(3.79)                         # the operating point
+    assert D.paper2_rate_of(dict(op, wheel_speed_rpm=24.25)) == pytest.approx(2.02)   # Table 9, z_w 20
+    assert D.paper2_rate_of(dict(op, wheel_speed_rpm=55.67, groove_radius=0.002)) == pytest.approx(0.74)  # Table 8
+    assert D.paper2_rate_of(dict(op, wheel_speed_rpm=30.0)) is None
+    assert D.ours_over_paper2(3.0, None) is None and D.ours_over_paper2(2.0, 4.0) == pytest.approx(0.5)

@@ -23,7 +23,7 @@ from seeddem import PROJECT_ROOT, RESULTS_DIR
 from seeddem.calibration.common import parse_set
 from seeddem.errors import InputError
 from seeddem.io import atomic_savefig, atomic_write_json
-from seeddem.metering.study import OPERATING_POINT, SCRIPT, TARGET, TIMEOUT_S
+from seeddem.metering.study import OPERATING_POINT, SCRIPT, TARGET, TIMEOUT_S, paper_rate
 from seeddem.papers import paperdata as P
 from seeddem.reports import tables
 from seeddem.runs.runner import TIERS
@@ -113,9 +113,18 @@ def pooled_sd(arms):
     return math.sqrt(num / dof) if dof else None
 
 
-def target_over_rate(rate, target=TARGET):
-    """Paper 2's rate over ours (how far the rate is from 3.79 g/s at 47.85 r/min, as a factor)."""
-    return target / rate if rate else None
+def paper2_rate_of(params):
+    """Paper 2's rate (g/s) at a run's setting: Table 9 or 8, or 3.79 g/s at its operating point; None if
+    paper 2 has no rate there (a lever that changes speed, groove radius or count moves off the operating point)."""
+    speed, radius, count = (params[k] for k in ("wheel_speed_rpm", "groove_radius", "groove_count"))
+    rate, _ = paper_rate(speed, radius, count)
+    if rate is None and all(abs(params[k] - v) < 1e-9 for k, v in OPERATING_POINT.items()):
+        rate = TARGET
+    return rate
+
+
+def ours_over_paper2(rate, paper2):
+    return rate / paper2 if rate and paper2 else None
 
 
 def interpolate_for_target(values, means, target=TARGET):
@@ -174,17 +183,23 @@ def run_lever(out, param, values, fidelity="quick", fills=1, jobs=1, base=None, 
     sd_pool = pooled_sd(stats.values())
     means = [s["mean_g_s"] for s in stats.values()]
     at_target = interpolate_for_target(list(values), means)
+    paper2 = {a: paper2_rate_of(runs[0][1]) for a, runs in arms.items()}
     rows = [[a, s["n"], _fmt(s["mean_g_s"]), _fmt(s["sd_g_s"]), _fmt(s["seeds_per_s"], "{:.1f}"),
-             _fmt(target_over_rate(s["mean_g_s"]), "{:.2f}"), "; ".join(s["failed"])] for a, s in stats.items()]
-    note = (f"Tier `{fidelity}`, paper 2's operating point. {param} for {TARGET} g/s (linear between the levels): "
+             _fmt(paper2[a], "{:.2f}"), _fmt(ours_over_paper2(s["mean_g_s"], paper2[a])), "; ".join(s["failed"])]
+            for a, s in stats.items()]
+    note = (f"Tier `{fidelity}`, paper 2's operating point but {param}; paper 2's rate at each level's setting "
+            f"(Table 9 or 8; {TARGET} g/s at the operating point)" +
+            ("; set for every run: " + ", ".join(f"{k} = {v}" for k, v in base.items()) if base else "") +
+            f". {param} for {TARGET} g/s (linear between the levels): "
             f"{_fmt(at_target, '{:.4g}') or 'not bracketed'}. " +
             (f"Fill sd pooled: {_fmt(sd_pool)} g/s." if sd_pool is not None else
              "One fill per level, so no fill sd here: each level carries the setting's fill-to-fill scatter "
              "(replicate fills: FILLS=3)."))
     tables.write_table(Path(out) / "lever", [param, "fills", "rate (g/s)", "sd (g/s)", "seeds/s",
-                                             "paper 2 / ours", "failed"], rows, title=f"Lever scan: {param}", note=note)
+                                             "paper 2 (g/s)", "ours / paper 2", "failed"], rows,
+                       title=f"Lever scan: {param}", note=note)
     _lever_plot(Path(out) / "lever.png", param, values, stats)
-    atomic_write_json(Path(out) / "lever.json", {"param": param, "values": list(values), "stats": stats,
+    atomic_write_json(Path(out) / "lever.json", {"param": param, "values": list(values), "stats": stats, "paper2_g_s": paper2,
                                                  "value_for_target": at_target, "pooled_sd_g_s": sd_pool})
     return Path(out) / "lever.md", at_target
 
