@@ -211,6 +211,13 @@ def test_range_analysis_se_of_R_from_replicates():
     assert np.allclose(ra.R_se, s * np.sqrt(1 / 4 + 1 / 4))
     h, rows = tables.range_analysis_rows(ra, ["A", "B", "C"])
     assert [r for r in rows if r[0].startswith("se(R)")][0][1] == pytest.approx(ra.R_se[0])
+    # a third fill of row 4 only: k averages row means, so factor C (rows 1 and 4 at level 1) stays balanced
+    lv3, y3 = np.vstack([lv, l4[3:]]), np.append(y, 6.0)
+    ra3 = stats.range_analysis(lv3, y3)
+    means = np.array([1.1, 2.2, 2.9, (4 + 4 + 6) / 3])
+    assert ra3.k[0, 2] == pytest.approx((means[0] + means[3]) / 2) and ra3.K[0, 2] == pytest.approx(ra3.k[0, 2] * 5)
+    s3 = np.sqrt((0.02 + 0.08 + 0.02 + np.var([4, 4, 6], ddof=1) * 2) / 5)
+    assert ra3.R_se[2] == pytest.approx(s3 * np.sqrt((1 / 2 + 1 / 3) / 4 + (1 / 2 + 1 / 2) / 4))
 
 
 def test_linear_fit_and_inverse():

@@ -22,37 +22,40 @@ class RangeAnalysis:
 
 
 def range_analysis(levels_matrix, y, goal="max"):
-    """Range (K/k/R) analysis of an orthogonal array: K_ij = sum of y where factor j is at level i,
-    k_ij = K_ij / (number of such runs), R_j = max_i k_ij - min_i k_ij; optimum = level with max (or min) k."""
+    """Range (K/k/R) analysis of an orthogonal array: k_ij = mean of y where factor j is at level i,
+    K_ij = k_ij x (number of such runs) (the sum of y), R_j = max_i k_ij - min_i k_ij; optimum = level with max
+    (or min) k. Replicate runs of the array's rows: each row enters k through its mean, so rows with more fills
+    than others do not tilt the other factors' balance (with equal replicates this is the plain mean)."""
     if goal not in ("max", "min"):
         raise InputError("goal", f"must be 'max' or 'min', got {goal!r}")
     y = _vector("y", y)
     lv = _matrix("levels_matrix", levels_matrix, y.size)
+    design, inverse = np.unique(lv, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    n_row = np.bincount(inverse)
+    row_mean = np.bincount(inverse, weights=y) / n_row
+    s, dof = replicate_sd(lv, y)
     levels = np.unique(lv)
-    K = np.full((levels.size, lv.shape[1]), np.nan)
-    k = np.full_like(K, np.nan)
+    K, k, var_k = (np.full((levels.size, lv.shape[1]), np.nan) for _ in range(3))
     for i, L in enumerate(levels):
         for j in range(lv.shape[1]):
-            sel = lv[:, j] == L
-            if sel.any():
-                K[i, j], k[i, j] = y[sel].sum(), y[sel].mean()
+            rows = design[:, j] == L
+            if rows.any():
+                k[i, j] = row_mean[rows].mean()
+                K[i, j] = k[i, j] * n_row[rows].sum()
+                var_k[i, j] = s ** 2 * np.sum(1 / n_row[rows]) / rows.sum() ** 2
     R = np.nanmax(k, axis=0) - np.nanmin(k, axis=0)
     pick = np.nanargmax if goal == "max" else np.nanargmin
     optimal = tuple(levels[pick(k[:, j])].item() for j in range(lv.shape[1]))
     order = tuple(int(i) for i in np.argsort(-R, kind="stable"))
-    s, dof = replicate_sd(lv, y)
-    R_se = np.full(lv.shape[1], np.nan)
-    for j in range(lv.shape[1]):
-        hi, lo = levels[np.nanargmax(k[:, j])], levels[np.nanargmin(k[:, j])]
-        R_se[j] = s * np.sqrt(1 / np.sum(lv[:, j] == hi) + 1 / np.sum(lv[:, j] == lo))
+    cols = range(lv.shape[1])
+    R_se = np.array([np.sqrt(var_k[np.nanargmax(k[:, j]), j] + var_k[np.nanargmin(k[:, j]), j]) for j in cols])
     return RangeAnalysis(levels, K, k, R, order, optimal, goal, R_se, dof)
 
 
 def replicate_sd(levels_matrix, y):
     """(pooled sd of y between runs of the same design row, its degrees of freedom); (NaN, 0) without
-    replicates. It is the run-to-run noise behind each k, so se(R) = sd sqrt(1/n_max + 1/n_min) over the runs
-    at the two levels whose means span R (an orthogonal array's columns are balanced, so the other factors
-    average out of both means alike)."""
+    replicates. It is the fill-to-fill noise behind each row mean and so behind k and se(R)."""
     rows = {}
     for row, v in zip(map(tuple, np.asarray(levels_matrix)), np.asarray(y, float)):
         rows.setdefault(row, []).append(v)
