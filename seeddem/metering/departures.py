@@ -199,8 +199,9 @@ def run_lever(out, param, values, fidelity="quick", fills=1, jobs=1, base=None, 
                                              "paper 2 (g/s)", "ours / paper 2", "failed"], rows,
                        title=f"Lever scan: {param}", note=note)
     _lever_plot(Path(out) / "lever.png", param, values, stats)
-    atomic_write_json(Path(out) / "lever.json", {"param": param, "values": list(values), "stats": stats, "paper2_g_s": paper2,
-                                                 "value_for_target": at_target, "pooled_sd_g_s": sd_pool})
+    atomic_write_json(Path(out) / "lever.json", {"param": param, "values": list(values), "stats": stats,
+                                                 "paper2_g_s": paper2, "value_for_target": at_target,
+                                                 "pooled_sd_g_s": sd_pool})
     return Path(out) / "lever.md", at_target
 
 

@@ -22,10 +22,11 @@ class RangeAnalysis:
 
 
 def range_analysis(levels_matrix, y, goal="max"):
-    """Range (K/k/R) analysis of an orthogonal array: k_ij = mean of y where factor j is at level i,
-    K_ij = k_ij x (number of such runs) (the sum of y), R_j = max_i k_ij - min_i k_ij; optimum = level with max
-    (or min) k. Replicate runs of the array's rows: each row enters k through its mean, so rows with more fills
-    than others do not tilt the other factors' balance (with equal replicates this is the plain mean)."""
+    """Range (K/k/R) analysis of an orthogonal array: k_ij = mean of y where factor j is at level i, K_ij = k_ij
+    x (number of such runs) (the sum of y when every row has as many runs), R_j = max_i k_ij - min_i k_ij;
+    optimum = level with max (or min) k. Replicate runs of the array's rows: each row enters k through its
+    mean, so rows with more fills than others do not tilt the other factors' balance (with equal replicates
+    this is the plain mean). R_se: the se of R from the replicates' scatter (NaN without replicates)."""
     if goal not in ("max", "min"):
         raise InputError("goal", f"must be 'max' or 'min', got {goal!r}")
     y = _vector("y", y)
