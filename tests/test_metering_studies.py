@@ -61,7 +61,11 @@ def test_replicates_are_checked():
 def test_l4_runs_follow_table8():
     spec, runs = metering.design_runs("l4", "smoke")
     got = [(p["wheel_speed_rpm"], round(1e3 * p["groove_radius"], 9), p["groove_count"]) for _, p in runs]
-    assert got == [(24.25, 2.0, 16), (24.25, 3.0, 20), (55.67, 2.0, 20), (55.67, 3.0, 16)]
+    table8 = [(24.25, 2.0, 16), (24.25, 3.0, 20), (55.67, 2.0, 20), (55.67, 3.0, 16)]
+    assert spec.replicates == 3 and got == table8 * 3          # 3 fills per row of Table 8
+    assert [n for n, _ in runs][:5] == ["l4_01", "l4_02", "l4_03", "l4_04", "l4_01r2"]
+    assert len({p["seed"] for _, p in runs}) == 12           # every fill its own seed
+    runs = runs[:4]
     # the paper's rate for each run, to its printed precision: Table 9 (the speed sweep) where it has the
     # setting, else Table 8 (its L4 rates 1.95 and 3.36 differ from Table 9's 2.02 and 3.39 for the same runs)
     want = [(0.40, "Table 8"), (2.02, "Table 9"), (0.74, "Table 8"), (3.39, "Table 9")]
