@@ -209,6 +209,9 @@ def test_range_analysis_se_of_R_from_replicates():
     s = np.sqrt((0.02 + 0.08 + 0.02) / 4)
     assert ra.replicate_dof == 4
     assert np.allclose(ra.R_se, s * np.sqrt(1 / 4 + 1 / 4))
+    (a, b, d, se, resolved), _ = stats.order_steps(ra)
+    assert (a, b) == ra.order[:2] and d == pytest.approx(ra.R[a] - ra.R[b]) and se == pytest.approx(s * np.sqrt(2 * 0.5))
+    assert resolved == (d > 2 * se)
     h, rows = tables.range_analysis_rows(ra, ["A", "B", "C"])
     assert [r for r in rows if r[0].startswith("se(R)")][0][1] == pytest.approx(ra.R_se[0])
     # a third fill of row 4 only: k averages row means, so factor C (rows 1 and 4 at level 1) stays balanced

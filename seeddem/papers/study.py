@@ -305,19 +305,10 @@ def analyse_orthogonal(spec, data, out, lines):
                                               for n, r, se in zip(names, ra.R, ra.R_se)) +
               f"; order {' > '.join(names[j] for j in ra.order)}; optimum ({goal}) "
               + "".join(f"{names[j]}{int(ra.optimal[j])}" for j in ra.order) + "." + alias
-              + (" " + order_resolution(ra, names) if replicated else "")]
+              + (f" Replicates ({ra.replicate_dof} df): " + "; ".join(
+                  f"R{names[a]} - R{names[b]} = {d:.3g} ± {se:.2g} ({'' if ok else 'not '}resolved at 2 se)"
+                  for a, b, d, se, ok in stats.order_steps(ra)) + "." if replicated else "")]
     return ra
-
-
-def order_resolution(ra, names):
-    """Which steps of the factor order the replicates resolve: R_a - R_b against twice its se (a 2-level
-    orthogonal array's contrasts are independent, so the se of a difference adds in quadrature)."""
-    steps = []
-    for a, b in zip(ra.order, ra.order[1:]):
-        d, se = ra.R[a] - ra.R[b], float(np.hypot(ra.R_se[a], ra.R_se[b]))
-        steps.append(f"R{names[a]} - R{names[b]} = {d:.3g} ± {se:.2g} "
-                     f"({'resolved' if d > 2 * se else 'not resolved'} at 2 se)")
-    return f"Replicates ({ra.replicate_dof} df): " + "; ".join(steps) + "."
 
 
 def _line_groups(spec, data):

@@ -9,14 +9,15 @@ Response surfaces (:mod:`.rsm`; full quadratic etc., any number of factors)
 Optima (:mod:`.optimum`)
     :func:`rsm_optimum`, :func:`optimum_nearest_centre`, :func:`target_region`, :func:`compare_published_equation`
 Orthogonal tests and lines (:mod:`.orthogonal`)
-    :func:`range_analysis`, :func:`linear_fit`, :func:`inverse_linear`; :func:`relative_error_pct` (:mod:`.anova`)
+    :func:`range_analysis`, :func:`order_steps`, :func:`linear_fit`, :func:`inverse_linear`;
+    :func:`relative_error_pct` (:mod:`.anova`)
 Designs and factors
     :mod:`.doe` (design matrices), :mod:`.factors` (factor files), :mod:`.surrogate` (Gaussian process)
 
 Everything takes and returns plain numbers / numpy arrays and small frozen dataclasses.
 """
 from seeddem.stats.anova import Anova, AnovaRow, f_pvalue, relative_error_pct
-from seeddem.stats.orthogonal import LinearFit, RangeAnalysis, inverse_linear, linear_fit, range_analysis
+from seeddem.stats.orthogonal import LinearFit, RangeAnalysis, inverse_linear, linear_fit, order_steps, range_analysis
 from seeddem.stats.rsm import (ORDERS, RSMFit, actual_to_coded_coefficients, anova_table, coded_to_actual_coefficients,
                                fit_statistics, line_lack_of_fit, model_matrix, model_terms, partial_sum_of_squares,
                                press, pure_error, rsm_fit, term_name)
@@ -26,7 +27,8 @@ from seeddem.stats.optimum import (TARGET_ACCEPT, EquationCheck, TargetOptimum, 
                                    rsm_optimum, target_region)
 
 __all__ = ["Anova", "AnovaRow", "f_pvalue", "relative_error_pct", "LinearFit", "RangeAnalysis", "inverse_linear",
-           "linear_fit", "range_analysis", "ORDERS", "RSMFit", "actual_to_coded_coefficients", "anova_table",
+           "linear_fit", "order_steps", "range_analysis", "ORDERS", "RSMFit", "actual_to_coded_coefficients",
+           "anova_table",
            "coded_to_actual_coefficients", "fit_statistics", "line_lack_of_fit", "model_matrix", "model_terms",
            "partial_sum_of_squares", "press", "pure_error", "rsm_fit", "term_name", "pb_anova", "pb_effects",
            "pb_sum_of_squares", "standardized_effects", "TARGET_ACCEPT", "EquationCheck", "TargetOptimum",

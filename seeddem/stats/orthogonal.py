@@ -54,6 +54,16 @@ def range_analysis(levels_matrix, y, goal="max"):
     return RangeAnalysis(levels, K, k, R, order, optimal, goal, R_se, dof)
 
 
+def order_steps(ra):
+    """[(a, b, R_a - R_b, its se, resolved at 2 se)] for each step a > b of the factor order. A 2-level
+    orthogonal array's contrasts are independent, so the se of a difference of ranges adds in quadrature."""
+    out = []
+    for a, b in zip(ra.order, ra.order[1:]):
+        d, se = float(ra.R[a] - ra.R[b]), float(np.hypot(ra.R_se[a], ra.R_se[b]))
+        out.append((a, b, d, se, bool(d > 2 * se)))
+    return out
+
+
 def replicate_sd(levels_matrix, y):
     """(pooled sd of y between runs of the same design row, its degrees of freedom); (NaN, 0) without
     replicates. It is the fill-to-fill noise behind each row mean and so behind k and se(R)."""
