@@ -35,7 +35,8 @@ def range_analysis(levels_matrix, y, goal="max"):
     inverse = inverse.ravel()
     n_row = np.bincount(inverse)
     row_mean = np.bincount(inverse, weights=y) / n_row
-    s, dof = replicate_sd(lv, y)
+    dof = y.size - design.shape[0]             # the replicates' scatter about their rows' means
+    s = float(np.sqrt(np.sum((y - row_mean[inverse]) ** 2) / dof)) if dof else float("nan")
     levels = np.unique(lv)
     K, k, var_k = (np.full((levels.size, lv.shape[1]), np.nan) for _ in range(3))
     for i, L in enumerate(levels):
@@ -62,17 +63,6 @@ def order_steps(ra):
         d, se = float(ra.R[a] - ra.R[b]), float(np.hypot(ra.R_se[a], ra.R_se[b]))
         out.append((a, b, d, se, bool(d > 2 * se)))
     return out
-
-
-def replicate_sd(levels_matrix, y):
-    """(pooled sd of y between runs of the same design row, its degrees of freedom); (NaN, 0) without
-    replicates. It is the fill-to-fill noise behind each row mean and so behind k and se(R)."""
-    rows = {}
-    for row, v in zip(map(tuple, np.asarray(levels_matrix)), np.asarray(y, float)):
-        rows.setdefault(row, []).append(v)
-    ss = sum(float(np.sum((np.array(v) - np.mean(v)) ** 2)) for v in rows.values())
-    dof = sum(len(v) - 1 for v in rows.values())
-    return (float(np.sqrt(ss / dof)), dof) if dof else (float("nan"), 0)
 
 
 @dataclass(frozen=True)
