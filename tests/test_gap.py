@@ -461,3 +461,42 @@ def test_rule_levels_smallest_detectable_and_high():
     table, rows, truth = _rule_table(0.1)
     r = detect.rule_levels(table, rows, truth, 'moisture_cohesion')
     assert not r['detectable'] and r['fills_needed'] is None and 'not with up to 40' in r['hint']
+
+
+def test_the_tier_sets_the_lift_and_leaves_the_single_seed_tests():
+    from seeddem.gap.effects import MODELS
+    th = MODELS['tied']['thetas'](['steel'])
+    smoke = simulate.scene_params('lift', {'wall_material': 'steel'}, {}, th, 'tied')
+    quick = simulate.scene_params('lift', {'wall_material': 'steel'}, {}, th, 'tied', tier='quick')
+    assert (smoke['fidelity'], smoke['n_seeds']) == ('smoke', 150)
+    assert (quick['fidelity'], quick['n_seeds']) == ('quick', 1000)
+    assert {k: v for k, v in quick.items() if k not in ('fidelity', 'n_seeds')} == \
+        {k: v for k, v in smoke.items() if k not in ('fidelity', 'n_seeds')}
+    for exp in ('incline', 'drop'):
+        assert simulate.scene_params(exp, {'wall_material': 'steel'}, {}, th, 'tied', tier='quick') == \
+            simulate.scene_params(exp, {'wall_material': 'steel'}, {}, th, 'tied')
+
+
+def test_an_unknown_tier_is_refused_naming_the_field():
+    from seeddem.errors import InputError
+    with pytest.raises(InputError, match='tier.*smoke, quick'):
+        simulate.Simulator('fake', tier='paper')
+
+
+def test_a_suite_runs_at_its_truth_files_tier_and_refuses_a_mixed_one():
+    from seeddem.errors import InputError
+    from seeddem.gap.cli import suite_tier
+    quick = [synth.load_truth(p) for p in sorted(Path('designs/gap/truth_quick').glob('*.toml'))]
+    assert len(quick) >= 6 and suite_tier(quick) == 'quick'
+    assert suite_tier([synth.load_truth('designs/gap/truth/null.toml')]) == 'smoke'
+    with pytest.raises(InputError, match='tier'):
+        suite_tier(quick, 'smoke')
+
+
+def test_mass_basis_effect_gives_the_mesh_mass_and_only_at_its_two_levels():
+    from seeddem.gap.effects import EFFECTS
+    P = {}
+    EFFECTS['mass_basis'].apply(P, 1.0, 'cylinder_lift.py')
+    assert P['mass_basis'] == 'mesh'
+    with pytest.raises(ValueError, match='mass_basis'):
+        EFFECTS['mass_basis'].apply(P, 0.5, 'cylinder_lift.py')

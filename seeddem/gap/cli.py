@@ -1,9 +1,10 @@
 """Command line of the gap diagnosis (issue 6).
 
-    python -m seeddem.gap.cli diagnose DATA.json [--model tied|per_material] [--holdout lift] [--out DIR]
+    python -m seeddem.gap.cli [--tier smoke|quick] diagnose DATA.json [--model tied|per_material] [--holdout lift] [--out DIR]
     python -m seeddem.gap.cli synth TRUTH.toml OUT.json
     python -m seeddem.gap.cli validate [--truth-dir designs/gap/truth] [--out results/gap-validate] [--effects a,b]
     python -m seeddem.gap.cli levels TRUTH.toml [--out levels.md]   # the detectability rule's truth levels
+    python -m seeddem.gap.cli [--tier quick] real [--out DIR]   # the real case: the embedded physical data, 3 splits
     python -m seeddem.gap.cli physical-data        # rewrite the embedded physical data from paperdata
 
 Bad input: one line naming the field on stderr, exit status 2.
@@ -23,7 +24,7 @@ from seeddem.io import atomic_write_json, atomic_write_text
 from seeddem.gap import data as gdata
 from seeddem.gap import diagnose as D
 from seeddem.gap import detect, report, synth
-from seeddem.gap.effects import EFFECTS, MODELS
+from seeddem.gap.effects import EFFECTS, MODELS, TIERS
 from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
 
 
@@ -36,8 +37,9 @@ def cmd_diagnose(a):
     for h in hold:
         if h not in {r.experiment for r in rows}:
             raise InputError('--holdout', 'no experiment %r in the data' % h)
-    out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else ''))))
-    sim = Simulator(a.cache, jobs=a.jobs)
+    out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else '')
+                                              + ('' if a.tier in (None, 'smoke') else '-' + a.tier))))
+    sim = Simulator(a.cache, jobs=a.jobs, tier=a.tier or 'smoke')
     effs = chosen_effects(a.effects)
     res, path = report.run(rows, name, model, sim, out, hold or None, a.data, effs)
     print('%s: %s -> %s' % (name, res['verdict'], path))
@@ -75,11 +77,12 @@ def cmd_validate(a):
         raise InputError('--truth-dir', 'no *.toml truth files in %s' % a.truth_dir)
     out = Path(a.out)
     effs = chosen_effects(a.effects)
-    sim = Simulator(a.cache, jobs=a.jobs)
+    truths = [synth.load_truth(p) for p in paths]
+    tier = suite_tier(truths, a.tier)
+    sim = Simulator(a.cache, jobs=a.jobs, tier=tier)
     t0 = time.time()
     cases = []
-    for p in paths:
-        T = synth.load_truth(p)
+    for T in truths:
         tc = time.time()
         doc = synth.synthesize(T, sim)
         dpath = out / 'data' / ('%s.json' % T['name'])
@@ -112,8 +115,18 @@ def cmd_validate(a):
         print('%-36s truth %-20s -> %s (top %s)' % (name, lab, res['verdict'],
                                                    top or 'none: no candidate improves the fit'), flush=True)
     wall = time.time() - t0
-    write_validation(out, cases, sim, wall)
+    write_validation(out, cases, sim, wall, a.truth_dir)
     return 0
+
+
+def suite_tier(truths, asked=None):
+    """The one tier of a suite: its truth files' (the "real" piles) and the model side's are the same, so that
+    a case's gap is its withheld effect and not the pile's scale."""
+    tiers = sorted({T.get('tier', 'smoke') for T in truths} | ({asked} if asked else set()))
+    if len(tiers) > 1:
+        raise InputError('tier', 'the truth files and --tier must name one tier, got %s (%s)' % (
+            ', '.join(tiers), ', '.join('%s: %s' % (T['name'], T.get('tier', 'smoke')) for T in truths)))
+    return tiers[0]
 
 
 def cases_level(T):
@@ -143,7 +156,7 @@ def _ok(c):
     return c['top_ranked'] == lab
 
 
-def write_validation(out, cases, sim, wall):
+def write_validation(out, cases, sim, wall, truth_dir='designs/gap/truth'):
     allin = [c for c in cases if c['truth'] in EFFECTS]
     inlib = [c for c in allin if c.get('detectable', True)]          # the rule's detectable cases
     undet = [c for c in allin if not c.get('detectable', True)]      # "not detectable on this design"
@@ -192,7 +205,8 @@ def write_validation(out, cases, sim, wall):
     atomic_write_text(out / 'cases.csv', buf.getvalue())
     cost = sum(sim.cost_s.get(n, 0.0) for n in sim.asked)
     L = ['# Gap diagnosis: validation suite (withheld effects)', '',
-         'Truth files: `designs/gap/truth/*.toml` (the diagnosis reads only the generated data in `data/`). '
+         'Truth files: `%s/*.toml` (the diagnosis reads only the generated data in `data/`); tier `%s` (truth runs '
+         'and model side). ' % (truth_dir, getattr(sim, 'tier', 'smoke')) +
          'Fixed thresholds (seeddem/gap/diagnose.py); nothing tuned per case.', '',
          '## Acceptance figures', '',
          '- withheld effect ranked first: **%d / %d** in-library cases detectable on their design (%.0f %%; '
@@ -257,7 +271,7 @@ def write_validation(out, cases, sim, wall):
 def cmd_levels(a):
     """The detectability rule's truth levels on a measurement plan (a truth file; its effects are ignored)."""
     T = synth.load_truth(a.plan)
-    sim = Simulator(a.cache, jobs=a.jobs)
+    sim = Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier))
     R = detect.rule_table(T, sim)
     L = ['# Detectability rule: truth levels on design `%s`%s' % (
             T['design'], ' (%s)' % ', '.join(T['experiments']) if T.get('experiments') else ''), '',
@@ -279,6 +293,17 @@ def cmd_levels(a):
     return 0
 
 
+def cmd_real(a):
+    from seeddem.gap import realcase
+    tier = a.tier or 'smoke'
+    out = Path(a.out or 'results/gap/physical-%s' % tier)
+    lines = realcase.run(out, cache=a.cache, jobs=a.jobs, effects=chosen_effects(a.effects), tier=tier)
+    text = '# The real case at tier %s\n\n' % tier + '\n'.join(lines) + '\n'
+    atomic_write_text(out / 'summary.md', text)
+    print(text)
+    return 0
+
+
 def cmd_physical(a):
     from seeddem.gap import physical
     p = physical.write()
@@ -290,6 +315,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog='seeddem.gap.cli', description='sim-to-real gap diagnosis')
     ap.add_argument('--cache', default=str(DEFAULT_CACHE), help='shared run cache (run_study directory)')
     ap.add_argument('--jobs', type=int, default=1)
+    ap.add_argument('--tier', choices=list(TIERS), help="the model side's tier (default smoke; validate and "
+                                                         "levels: the truth files')")
     sub = ap.add_subparsers(dest='cmd', required=True)
     d = sub.add_parser('diagnose')
     d.add_argument('data')
@@ -307,11 +334,14 @@ def main(argv=None):
     lv = sub.add_parser('levels', help='the detectability rule\'s truth levels on a measurement plan')
     lv.add_argument('plan', help='a truth file (its design, noise and replicates; its effects are ignored)')
     lv.add_argument('--out')
+    rc = sub.add_parser('real', help='the real case: the embedded physical data, both ways round and together')
+    rc.add_argument('--out')
+    rc.add_argument('--effects', help='comma-separated candidate effects (default: the whole library)')
     sub.add_parser('physical-data')
     a = ap.parse_args(argv)
     try:
         return {'diagnose': cmd_diagnose, 'synth': cmd_synth, 'validate': cmd_validate, 'levels': cmd_levels,
-                'physical-data': cmd_physical}[a.cmd](a)
+                'real': cmd_real, 'physical-data': cmd_physical}[a.cmd](a)
     except InputError as e:
         print(e, file=sys.stderr)
         return 2

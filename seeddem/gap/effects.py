@@ -16,6 +16,8 @@ of the tier, one seed size, no cohesion, seed-wall friction equal to seed-seed f
 """
 from dataclasses import dataclass, field
 
+from seeddem.errors import InputError
+
 WALL_MATERIALS = ('steel', 'aluminium', 'plexiglass', 'plastic', 'brush')
 
 
@@ -151,15 +153,32 @@ SCENE_FIXED = {
     'cylinder_lift.py': {'fidelity': 'smoke', 'n_seeds': 150},   # smoke tier (fit4, modulus x 0.001,
                                                                    # lift 0.05 m/s) with 150 seeds (cost; 100 seeds: too small a pile for the image estimator)
 }
+#: the diagnosis's tiers: what each changes in SCENE_FIXED. The single-seed tests do not see the pile's scale
+#: and keep their settings; the lift at quick is the quick tier's pile (1000 fit4 seeds, modulus x 0.01, lift
+#: 0.05 m/s, a ~37 mm pile instead of ~10 mm; both tiers keep fit4, so the shape effect's rounder clumps hold)
+TIERS = {'smoke': {}, 'quick': {'cylinder_lift.py': {'fidelity': 'quick', 'n_seeds': 1000}}}
+
+
+def check_tier(tier):
+    if tier not in TIERS:
+        raise InputError('tier', 'must be one of %s, got %r' % (', '.join(TIERS), tier))
+    return tier
+
+
+def scene_fixed(scene, tier='smoke'):
+    """The model's fixed settings of a scene at a tier of the diagnosis."""
+    return dict(TIERS[check_tier(tier)].get(scene, SCENE_FIXED[scene]))
+
+
 # settings that depend on a point's conditions. The incline in random poses: a seed either tips (1-12 deg)
 # or slides (~27 deg), so 3 tilts per run scatter by ~10 deg and hide even the rounder clumps (shape's
 # lambda 7.6 at 3 tilts, docs/GAP_DIAGNOSIS_ANALYSIS.md section 6); 12 tilts per run, still seconds
 CONDITION_FIXED = {('single_incline.py', 'pose', 'random'): {'n_orientations': 12}}
 
 
-def fixed_settings(scene, conditions):
-    """The model's fixed settings of one run: SCENE_FIXED, then what the point's conditions ask for."""
-    P = dict(SCENE_FIXED[scene])
+def fixed_settings(scene, conditions, tier='smoke'):
+    """The model's fixed settings of one run: the tier's, then what the point's conditions ask for."""
+    P = scene_fixed(scene, tier)
     for (sc, key, value), extra in CONDITION_FIXED.items():
         if sc == scene and conditions.get(key) == value:
             P.update(extra)
@@ -244,6 +263,13 @@ def _apply_shape(P, s, scene):
     P['template'] = 'geometry/templates/%s.json' % ROUNDER[scene][lv]
 
 
+def _apply_mass(P, s, scene):
+    lv = int(round(s))
+    if abs(s - lv) > 1e-9 or lv not in (0, 1):
+        raise ValueError('mass_basis: the level is discrete (0 = sphere union, 1 = mesh), got %r' % s)
+    P['mass_basis'] = ('union', 'mesh')[lv]
+
+
 @dataclass
 class Effect:
     name: str
@@ -282,7 +308,13 @@ EFFECTS = {
     'wall_friction': Effect(
         'wall_friction', 'dmus_wall', 0.0, 0.4, (0.3,), (0.2,), _apply_wall, ALL,
         'seed-wall friction above seed-seed friction: mu_s,wall = mu_s,seed-seed + dmus_wall (every wall)'),
+    'mass_basis': Effect(
+        'mass_basis', 'mesh_mass', 0.0, 1.0, (1.0,), (1.0,), _apply_mass, ALL,
+        "the real seed's mass and inertia (its mesh's) instead of the model's multi-sphere union (EDEM's rule, "
+        "the baseline): level 1 = mesh", discrete=True),
 }
+# pile scale is not an effect of the library: it is fixed by the tier (TIERS); the tier offsets of the lift
+# (seeddem/lift/tier_offsets.py) say what a tier's pile is worth against paper 1's full cone
 
 
 def effect_names():

@@ -4,7 +4,8 @@
    repose angle (paper 1's five trials) -- ``--holdout lift``;
 2. calibrate on the repose angle, predict the single-seed tests -- ``--holdout incline,drop``;
 3. everything together (leave-one-out before/after).
-Model ``per_material``; the model side is cached in results/gap/_runs (shared with the validation suite).
+Model ``per_material``; the model side is cached in results/gap/_runs (shared with the validation suite), at
+a tier of the diagnosis (effects.TIERS: the lift's pile, 150 seeds at smoke, 1000 at quick).
 """
 import sys
 import time
@@ -19,11 +20,17 @@ SPLITS = (('single-seed tests -> repose angle', ['lift']),
           ('all data (leave-one-out)', None))
 
 
-def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None):
+PILES = {'smoke': 'the smoke-tier cone holds 150 seeds, a ~10 mm pile: its angle is not paper 1\'s, so the '
+                  'repose gap measures the tier as much as the physics',
+         'quick': 'the quick-tier cone holds 1000 seeds, a ~37 mm pile against paper 1\'s ~7 000 in the full '
+                  'cone: the tier offset of the quick lift (docs/VALIDATION.md) is part of any repose gap'}
+
+
+def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='smoke'):
     """Write one report per split under ``out``; return markdown lines summarising them."""
     out = Path(out)
     name, rows, doc = gdata.load(gdata.PHYSICAL)
-    sim = Simulator(cache, jobs=jobs, log=log)
+    sim = Simulator(cache, jobs=jobs, log=log, tier=tier)
     t0 = time.time()
     lines = []
     for title, hold in SPLITS:
@@ -41,12 +48,12 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None):
             lift = [(r, z, e) for r, z, e in zip(res['rows'], H['z_before'], H['error_before'])
                     if r.experiment == 'lift']
             for r, z, e in lift:
-                lines.append('  Predicted repose angle from the single-seed tests: %.2f deg (smoke model) against '
-                             'the measured %.2f ± %.2f deg (%+.1f predictive sd).' % (r.mean - e, r.mean, r.sd, -z))
+                lines.append('  Predicted repose angle (%s) from the single-seed tests: %.2f deg (%s model) against '
+                             'the measured %.2f ± %.2f deg (%+.1f predictive sd).' % (
+                                 r.observable, r.mean - e, tier, r.mean, r.sd, -z))
     lines.append('')
     if effects is not None:
         lines.append('Candidates tested: %s.' % ', '.join(effects))
-    lines.append('(%d model-side simulations used, %d new, %.0f s; the smoke-tier cone holds 150 seeds, a '
-                 '~10 mm pile: its angle is not paper 1\'s, so the repose gap measures the tier as much as the '
-                 'physics -- see the reports)' % (len(sim.asked), sim.simulated, time.time() - t0))
+    lines.append('(%d model-side simulations used, %d new, %.0f s; %s -- see the reports)' % (
+        len(sim.asked), sim.simulated, time.time() - t0, PILES[tier]))
     return lines

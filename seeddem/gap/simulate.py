@@ -27,7 +27,7 @@ import numpy as np
 
 from seeddem.runs.study import run_study
 from seeddem.gap import diagnose as D
-from seeddem.gap.effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SCENE_FIXED, SINGLE_SCENES, fixed_settings
+from seeddem.gap.effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SINGLE_SCENES, check_tier, fixed_settings, scene_fixed
 
 DEFAULT_CACHE = Path('results/gap/_runs')
 TRUTH_SEED_BASE = 100000     # truth runs (gap-synth) use seeds from here up; the model side never reads them
@@ -41,10 +41,11 @@ def thetas_for(model, rows):
     return MODELS[model]['thetas'](materials_of(rows))
 
 
-def scene_params(exp, conditions, theta, thetas, model, effect=None, overrides=None, seed=1):
-    """Scene parameters of one run. theta: {name: value} (missing names: their start value)."""
+def scene_params(exp, conditions, theta, thetas, model, effect=None, overrides=None, seed=1, tier='smoke'):
+    """Scene parameters of one run at a tier of the diagnosis (effects.TIERS). theta: {name: value} (missing
+    names: their start value)."""
     scene = EXPERIMENTS[exp]['scene']
-    P = fixed_settings(scene, conditions)
+    P = fixed_settings(scene, conditions, tier)
     P.update(BASE_OFF)
     P.update(MODELS[model]['fixed'])
     for k, v in conditions.items():
@@ -79,10 +80,12 @@ def setting_key(exp, P):
 
 class Simulator:
     """Runs scene settings through run_study and reads the observables. ``calls`` counts the runs asked,
-    ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time."""
+    ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time. ``tier``: the
+    diagnosis's tier (effects.TIERS), the fixed settings of every run it asks for."""
 
-    def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=900, log=sys.stderr):
+    def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=900, log=sys.stderr, tier='smoke'):
         self.cache_dir = Path(cache_dir)
+        self.tier = check_tier(tier)
         self.jobs, self.timeout, self.log = jobs, timeout, log
         self.asked = set()
         self.simulated = 0
@@ -185,6 +188,7 @@ def model_table(rows, model, sim, effects=None):
       failed), 'R': replicates}}, lift_row (n,) True where the row's scene has no common random numbers
       (the lift), thetas, theta0, n_runs."""
     thetas = thetas_for(model, rows)
+    tier = getattr(sim, 'tier', 'smoke')
     effects = list(EFFECTS) if effects is None else list(effects)
     groups = point_groups(rows)
     reqs, index = [], []          # index: (key, slot) -> request indices
@@ -192,7 +196,7 @@ def model_table(rows, model, sim, effects=None):
     def add(tag, exp, cond, theta, effect, R):
         ids = []
         for r in range(R):
-            P = scene_params(exp, cond, theta, thetas, model, effect=effect, seed=1 + r)
+            P = scene_params(exp, cond, theta, thetas, model, effect=effect, seed=1 + r, tier=tier)
             ids.append(len(reqs))
             reqs.append((exp, P))
         index.append((tag, ids))
@@ -245,7 +249,7 @@ def model_table(rows, model, sim, effects=None):
     for e in effects:
         eff[e]['delta'] = np.zeros((n, len(eff[e]['levels'])))
         eff[e]['missing'] = []
-    noise = {(exp, pt): _pooled_fill_noise(sim, exp, reqs[plan[(exp, pt)]['c'][0]][1], obs,
+    noise = {(exp, pt): _pooled_fill_noise(sim, exp, reqs[plan[(exp, pt)]['c'][0]][1], obs, tier,
                                            {setting_key(exp, reqs[ids[0]][1]): got(exp, ids)
                                             for ids in _slots(plan[(exp, pt)]) if ids})
              for (exp, pt), (cond, obs) in groups.items() if EXPERIMENTS[exp]['scene'] in NO_CRN_SCENES}
@@ -341,15 +345,15 @@ def _slots(pl):
     return [pl['c']] + list(pl['fd'].values()) + list(pl['eff'].values())
 
 
-def _pooled_fill_noise(sim, exp, P0, obs, own):
+def _pooled_fill_noise(sim, exp, P0, obs, tier, own):
     """Fill-to-fill noise of a lift point: the covariance of its observables pooled over every replicate
-    group of the cache at the same tier (SCENE_FIXED settings of P0; any physics, any condition) and over
+    group of the cache at the same tier (the tier's fixed settings of P0; any physics, any condition) and over
     the point's own slots (own: {setting key: results}). Returns dict(obs, sd, corr (shrunk:
     D.shrink_correlation), dof, groups)."""
-    tier = {k: P0.get(k) for k in SCENE_FIXED[EXPERIMENTS[exp]['scene']]}
+    fixed = {k: P0.get(k) for k in scene_fixed(EXPERIMENTS[exp]['scene'], tier)}
     groups = {}
     for P, reps in getattr(sim, 'replicate_groups', lambda x: [])(exp):
-        if all(P.get(k) == v for k, v in tier.items()):
+        if all(P.get(k) == v for k, v in fixed.items()):
             groups[setting_key(exp, P)] = list(reps.values())
     for key, results in own.items():          # a simulator without a cache index: the slots asked
         if len(results) > len(groups.get(key, ())):

@@ -8,6 +8,7 @@ as real data. The diagnosis reads only that file.
 Truth format (every key but ``name`` optional; see designs/gap/truth/*.toml)::
 
     name = "rolling_resistance_high"   # name of the data set (results/gap/<name>/)
+    tier = "quick"                     # the truth runs' tier (effects.TIERS; default smoke): the "real" pile
     design = "synthetic"               # experiments and conditions (seeddem.gap.designs.DESIGNS)
     experiments = ["incline", "drop"]  # optional: only these experiments of the design are measured
     model = "tied"                     # how [baseline] names map to scene parameters (effects.MODELS)
@@ -47,11 +48,11 @@ from seeddem.errors import InputError
 from seeddem.io import atomic_write_json
 from seeddem.gap.data import SCHEMA, _did_you_mean, parse
 from seeddem.gap.designs import DESIGNS
-from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS
+from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS, check_tier
 from seeddem.gap.simulate import TRUTH_SEED_BASE, Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
-              'stated_sd', 'description', 'experiments', 'level_source')
+              'stated_sd', 'description', 'experiments', 'level_source', 'tier')
 DEFAULT_REPLICATES = {'incline': 1, 'drop': 1, 'lift': 1}
 
 
@@ -71,6 +72,7 @@ def load_truth(path):
     design = T.setdefault('design', 'synthetic')
     if design not in DESIGNS:
         raise InputError('design', 'must be one of %s, got %r' % (', '.join(DESIGNS), design))
+    check_tier(T.setdefault('tier', 'smoke'))
     model = T.setdefault('model', 'tied')
     if model not in MODELS:
         raise InputError('model', 'must be one of %s, got %r' % (', '.join(MODELS), model))
@@ -112,7 +114,8 @@ def synthesize(T, sim, log=sys.stderr):
             cond.update(pt['conditions'])
             for r in range(int(reps.get(exp, 1))):
                 P = scene_params(exp, cond, T.get('baseline', {}), thetas, T['model'], effect=effs or None,
-                                 overrides=T.get('overrides'), seed=TRUTH_SEED_BASE + 1000 * seed + r)
+                                 overrides=T.get('overrides'), seed=TRUTH_SEED_BASE + 1000 * seed + r,
+                                 tier=T.get('tier', 'smoke'))
                 reqs.append((exp, P))
                 where.append((exp, pt['id']))
     res = sim.run(reqs)
