@@ -9,6 +9,7 @@ a tier of the diagnosis (effects.TIERS: the lift's pile, 150 seeds at smoke, 100
 """
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 from seeddem.gap import data as gdata
@@ -26,11 +27,11 @@ PILES = {'smoke': 'the smoke-tier cone holds 150 seeds, a ~10 mm pile: its angle
                   'cone: the tier offset of the quick lift (docs/VALIDATION.md) is part of any repose gap'}
 
 
-def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='smoke'):
+def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='smoke', offline=False):
     """Write one report per split under ``out``; return markdown lines summarising them."""
     out = Path(out)
     name, rows, doc = gdata.load(gdata.PHYSICAL)
-    sim = Simulator(cache, jobs=jobs, log=log, tier=tier)
+    sim = Simulator(cache, jobs=jobs, log=log, tier=tier, offline=offline)
     t0 = time.time()
     lines = []
     for title, hold in SPLITS:
@@ -56,4 +57,8 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         lines.append('Candidates tested: %s.' % ', '.join(effects))
     lines.append('(%d model-side simulations used, %d new, %.0f s; %s -- see the reports)' % (
         len(sim.asked), sim.simulated, time.time() - t0, PILES[tier]))
+    if sim.failures:
+        why = Counter(str(v).split('\n')[0][:80] for v in sim.failures.values())
+        lines.append('%d model-side run(s) failed or missing, left out of every fit: %s.' % (
+            len(sim.failures), '; '.join('%d x %s' % (n, w) for w, n in why.most_common())))
     return lines

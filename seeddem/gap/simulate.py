@@ -25,11 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from seeddem.runs.study import run_study
+from seeddem.runs.study import MissingRuns, run_study
 from seeddem.gap import diagnose as D
 from seeddem.gap.effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SINGLE_SCENES, check_tier, fixed_settings, scene_fixed
 
 DEFAULT_CACHE = Path('results/gap/_runs')
+TIMEOUT_S = {'smoke': 900, 'quick': 3600}
 TRUTH_SEED_BASE = 100000     # truth runs (gap-synth) use seeds from here up; the model side never reads them
 
 
@@ -81,12 +82,15 @@ def setting_key(exp, P):
 class Simulator:
     """Runs scene settings through run_study and reads the observables. ``calls`` counts the runs asked,
     ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time. ``tier``: the
-    diagnosis's tier (effects.TIERS), the fixed settings of every run it asks for."""
+    diagnosis's tier (effects.TIERS), the fixed settings of every run it asks for; ``offline``: nothing is
+    simulated (a report rebuilt from archived runs)."""
 
-    def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=900, log=sys.stderr, tier='smoke'):
+    def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=None, log=sys.stderr, tier='smoke', offline=False):
         self.cache_dir = Path(cache_dir)
         self.tier = check_tier(tier)
-        self.jobs, self.timeout, self.log = jobs, timeout, log
+        # per run: a smoke lift takes ~1 min, a quick one 5-10 (cohesion's PyRunner more); 4x that is a hang
+        self.jobs, self.timeout, self.log = jobs, timeout or TIMEOUT_S[self.tier], log
+        self.offline = offline   # True: every run must be cached or archived (run_study's MissingRuns if not)
         self.asked = set()
         self.simulated = 0
         self.wall_s = 0.0
@@ -144,8 +148,19 @@ class Simulator:
             if not runs:
                 continue
             before = {n for n in runs if (self.cache_dir / 'runs' / n / 'result.json').exists()}
-            rr = run_study(scene, sorted(runs.items()), self.cache_dir, jobs=self.jobs, timeout=self.timeout,
-                           log=self.log)
+            try:
+                rr = run_study(scene, sorted(runs.items()), self.cache_dir, jobs=self.jobs, timeout=self.timeout,
+                               log=self.log, offline=self.offline)
+            except MissingRuns as e:
+                # offline: a run the archive lacks (failed when it ran -- failed runs are not archived -- or
+                # never run) counts as failed, named in the report's failures, never simulated here
+                for n in e.names:
+                    self.failures[n] = 'not in the archive (offline: not simulated)'
+                    results[n] = None
+                    self.asked.add(n)
+                rest = sorted((n, P) for n, P in runs.items() if n not in set(e.names))
+                rr = run_study(scene, rest, self.cache_dir, jobs=self.jobs, timeout=self.timeout, log=self.log,
+                               offline=True) if rest else {}
             for name, r in rr.items():
                 self.asked.add(name)
                 if name not in before:
