@@ -228,19 +228,22 @@ def section_gap(out, jobs, live=False):
     if live:
         from seeddem.gap import realcase
         lines += ["Paper 2's sliding angles and restitution per material and paper 1's five repose trials; model "
-                  "`per_material`, candidate effects `rolling_resistance`, `shape`, `size_dispersion`, "
-                  "`moisture_cohesion`, `wall_friction` (smoke model).", ""]
+                  "`per_material`, candidate effects: the whole library (smoke model).", ""]
         lines += realcase.run(out / "gap", jobs=1)
         lines += ["", f"(section wall time {time.time() - t0:.0f} s)"]
         return lines
-    reports = sorted((PROJECT_ROOT / "archive").glob("gap-*/report.md"))
-    if reports:
-        lines += [f"From `{_rel(reports[-1], PROJECT_ROOT)}` (a record of the code version named in it):", ""]
-        lines += ["##" + l if l.startswith("#") else l for l in reports[-1].read_text().splitlines()]
+    # the real case's reports, archived beside the runs that made them (archive/gap-<tier>/report/)
+    summaries = sorted((PROJECT_ROOT / "archive").glob("gap-*/report/summary.md"))
+    if summaries:
+        best = next((p for p in summaries if p.parent.parent.name == "gap-quick"), summaries[-1])
+        lines += [f"From `{_rel(best, PROJECT_ROOT)}` (a record of the code version named in it; "
+                  f"`make restore FROM={_rel(best.parent.parent, PROJECT_ROOT)}` then `make gap DATA=physical "
+                  f"TIER=...` rebuilds it without simulating):", ""]
+        lines += ["##" + l if l.startswith("#") else l for l in best.read_text().splitlines()]
     else:
-        lines += ["No real-data gap report is archived yet. `make gap DATA=seeddem/gap/data/physical.json "
-                  "MODEL=per_material HOLDOUT=lift` makes one (about an hour of smoke simulations on this machine); "
-                  "`make demo FULL=1` runs it here."]
+        lines += ["No real-data gap report is archived yet. `make gap DATA=physical TIER=quick` makes one "
+                  "(about 40 quick lifts, 2-3 hours on this machine at JOBS=2); `make demo FULL=1` runs the smoke "
+                  "one here (about an hour)."]
     return lines
 
 

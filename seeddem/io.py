@@ -1,6 +1,7 @@
 """Atomic file output: write to a temporary file in the same directory, then rename into place."""
 import json
 import os
+import subprocess
 import tempfile
 from pathlib import Path
 
@@ -56,3 +57,17 @@ def rewrite_strings(obj, old, new):
     if isinstance(obj, list):
         return [rewrite_strings(v, old, new) for v in obj]
     return obj
+
+
+def git_commit():
+    """The checkout's commit (short hash, '+' when the work tree has changes), or None outside git: the code
+    version a report names."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return (head + ("+" if dirty else "")) or None

@@ -8,26 +8,16 @@ modulus scale: the same numbers mean something else in another model), the valid
 code versions, and the command that reproduces it.
 """
 import json
-import subprocess
 from pathlib import Path
 
 from seeddem import PROJECT_ROOT
 from seeddem.errors import InputError
-from seeddem.io import atomic_write_json, atomic_write_text
+from seeddem.io import atomic_write_json, atomic_write_text, git_commit
 
 SCHEMA = "seeddem.material_card/1"
 SCENE = "cylinder_lift"
 #: the scene parameters that define the model a card's numbers belong to (reported, and applied by CARD=)
 MODEL_KEYS = ("law", "rolling_model", "mass_basis", "restitution_basis", "template", "modulus_scale", "krot")
-
-
-def _git_commit():
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=PROJECT_ROOT, capture_output=True,
-                             text=True, timeout=10)
-        return out.stdout.strip() or None
-    except (OSError, subprocess.TimeoutExpired):
-        return None
 
 
 def model_of(fidelity, parameters):
@@ -44,7 +34,7 @@ def model_of(fidelity, parameters):
 
 def versions():
     from seeddem.runs.catalogue import code_version, yade_version
-    return {"code_version": code_version(SCENE + ".py"), "yade": yade_version(), "git_commit": _git_commit()}
+    return {"code_version": code_version(SCENE + ".py"), "yade": yade_version(), "git_commit": git_commit()}
 
 
 def from_calibration(root, source, fidelity, overrides=None):

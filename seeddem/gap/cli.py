@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from seeddem.errors import InputError
-from seeddem.io import atomic_write_json, atomic_write_text
+from seeddem.io import atomic_write_json, atomic_write_text, git_commit
 from seeddem.gap import data as gdata
 from seeddem.gap import diagnose as D
 from seeddem.gap import detect, report, synth
@@ -298,7 +298,9 @@ def cmd_real(a):
     tier = a.tier or 'smoke'
     out = Path(a.out or 'results/gap/physical-%s' % tier)
     lines = realcase.run(out, cache=a.cache, jobs=a.jobs, effects=chosen_effects(a.effects), tier=tier)
-    text = '# The real case at tier %s\n\n' % tier + '\n'.join(lines) + '\n'
+    text = ('# The real case at tier %s\n\nMade %s at commit %s (the model-side runs\' own scene code versions: '
+            'their run.json in the archive).\n\n' % (tier, time.strftime('%Y-%m-%d'), git_commit()) +
+            '\n'.join(lines) + '\n')
     atomic_write_text(out / 'summary.md', text)
     print(text)
     return 0

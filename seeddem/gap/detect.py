@@ -163,6 +163,9 @@ SUGGEST = {
                              'surface angle by 0.5 deg), but mu_s seed-seed also widens and raises it (quick PB: '
                              '+2.1 and +1.8 mm per +0.12), so whether it separates is not measured '
                              '(results/screen-quick-mur-wall); or the incline on a second wall material')],
+    'mass_basis': [(None, 'weighing the seeds (the 1000-seed mass against the model clump\'s: the basis changes the '
+                          'mass, which friction and gravity-driven flow scale away), or an experiment where the mass '
+                          'meets a force that does not scale with it (cohesion, an air stream)')],
 }
 
 

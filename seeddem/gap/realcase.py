@@ -14,6 +14,7 @@ from pathlib import Path
 
 from seeddem.gap import data as gdata
 from seeddem.gap import report
+from seeddem.gap.effects import EFFECTS
 from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
 
 SPLITS = (('single-seed tests -> repose angle', ['lift']),
@@ -39,10 +40,17 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json',
                                effects)
         H = res['heldout']
+        rk = res['ranking'][:2]
+        evidence = '; '.join('%s %s at %s = %.3g: delta chi2 %.1f (p %.2g), visible %.1f sigma' % (
+            ('best' if k == 0 else 'runner-up'), e, EFFECTS[e].param, res['effects'][e]['level'],
+            res['effects'][e]['dchi2'], res['effects'][e]['p_effect'], res['effects'][e]['detectable'])
+            for k, e in enumerate(rk))
         lines.append('- **%s**: %s; held-out gap %.2f -> %.2f with `%s` (shrink %s); baseline chi2 %.1f on %d dof. '
                      'Report: [%s](%s)' % (title, res['verdict'], H['gap_before'], H['gap_after'], res['best'],
                                             '%.0f %%' % (100 * H['shrink']) if H['shrink'] == H['shrink'] else '—',
                                             res['base']['chi2'], res['base']['dof'], path, path))
+        if evidence:
+            lines.append('  Evidence: %s.' % evidence)
         if hold == ['lift']:
             # the predicted value is the measurement minus the raw prediction error (z is that error over the
             # predictive sd, not over the measurement's sigma)
