@@ -35,7 +35,7 @@ class FakeSimulator:
             tpl = Path(P.get('template', 'geometry/templates/paper1_fit4.json')).stem
             lv = LEVEL[tpl] - (1 if exp == 'lift' else 0)
             bond = P.get('cohesion_bond', 0.0)
-            mus_w, mus_s = P['mus_seed_wall'], P['mus_seed_seed']
+            mus_w, mus_s = P['mus_seed_wall'], P.get('mus_seed_seed', 0.56)   # per_material: not set on one seed
             mur = P['mur_seed_seed']
             n = self.noise
             if exp == 'incline':
@@ -54,7 +54,8 @@ class FakeSimulator:
                 out.append({'repose_angle_deg': ang + 0.8 * n * rng.standard_normal(),
                             'repose_angle_surface_deg': ang + 0.3 * n * rng.standard_normal(),
                             'pile_height_m': 1e-3 * (H + 0.1 * n * rng.standard_normal()),
-                            'base_radius_m': 1e-3 * (R + 0.5 * n * rng.standard_normal())})
+                            'base_radius_m': 1e-3 * (R + 0.5 * n * rng.standard_normal()),
+                            'repose_angle_ruler_deg': ang + 0.5 * n * rng.standard_normal()})
         return out
 
 
@@ -500,3 +501,20 @@ def test_mass_basis_effect_gives_the_mesh_mass_and_only_at_its_two_levels():
     assert P['mass_basis'] == 'mesh'
     with pytest.raises(ValueError, match='mass_basis'):
         EFFECTS['mass_basis'].apply(P, 0.5, 'cylinder_lift.py')
+
+
+def test_the_real_case_reports_prediction_evidence_and_failures(tmp_path, monkeypatch):
+    """The real case end to end on the test double: every split's verdict, the best candidate and the runner-up
+    with their evidence, the predicted repose angle (the ruler, as paper 1 read its physical piles)."""
+    from seeddem.gap import realcase
+    sim = FakeSimulator()
+    sim.failures['lift-x'] = 'not in the archive (offline: not simulated)'
+    monkeypatch.setattr(realcase, 'Simulator', lambda *a, **k: sim)
+    lines = realcase.run(tmp_path, tier='quick')
+    text = '\n'.join(lines)
+    assert text.count('Evidence: best ') == 3 and text.count('; runner-up ') == 3
+    assert 'Predicted repose angle (repose_angle_ruler_deg) from the single-seed tests' in text
+    assert 'quick model' in text and '1000 seeds' in text
+    assert '1 model-side run(s) failed or missing' in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['physical', 'physical-holdout-incline-drop',
+                                                           'physical-holdout-lift']
