@@ -471,7 +471,8 @@ def test_the_tier_sets_the_lift_and_leaves_the_single_seed_tests():
     quick = simulate.scene_params('lift', {'wall_material': 'steel'}, {}, th, 'tied', tier='quick')
     assert (smoke['fidelity'], smoke['n_seeds']) == ('smoke', 150)
     assert (quick['fidelity'], quick['n_seeds']) == ('quick', 1000)
-    assert {k: v for k, v in quick.items() if k not in ('fidelity', 'n_seeds')} == \
+    assert quick['rest_basis'] == 'pile'
+    assert {k: v for k, v in quick.items() if k not in ('fidelity', 'n_seeds', 'rest_basis')} == \
         {k: v for k, v in smoke.items() if k not in ('fidelity', 'n_seeds')}
     for exp in ('incline', 'drop'):
         assert simulate.scene_params(exp, {'wall_material': 'steel'}, {}, th, 'tied', tier='quick') == \

@@ -155,8 +155,10 @@ SCENE_FIXED = {
 }
 #: the diagnosis's tiers: what each changes in SCENE_FIXED. The single-seed tests do not see the pile's scale
 #: and keep their settings; the lift at quick is the quick tier's pile (1000 fit4 seeds, modulus x 0.01, lift
-#: 0.05 m/s, a ~37 mm pile instead of ~10 mm; both tiers keep fit4, so the shape effect's rounder clumps hold)
-TIERS = {'smoke': {}, 'quick': {'cylinder_lift.py': {'fidelity': 'quick', 'n_seeds': 1000}}}
+#: 0.05 m/s, a ~37 mm pile instead of ~10 mm; both tiers keep fit4, so the shape effect's rounder clumps hold).
+#: Its rest ends on the pile (rest_basis 'pile', as the full cone): over 29 quick piles -0.07 +- 0.04 deg from
+#: the every-seed criterion, whose rest was 0.38 s of a 1.29 s lift (160 of 664 s wall) in the first gap run
+TIERS = {'smoke': {}, 'quick': {'cylinder_lift.py': {'fidelity': 'quick', 'n_seeds': 1000, 'rest_basis': 'pile'}}}
 
 
 def check_tier(tier):
