@@ -519,3 +519,11 @@ def test_the_real_case_reports_prediction_evidence_and_failures(tmp_path, monkey
     assert '1 model-side run(s) failed or missing' in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ['physical', 'physical-holdout-incline-drop',
                                                            'physical-holdout-lift']
+
+
+def test_restitution_gets_a_lift_finite_difference_at_quick_only():
+    from seeddem.gap.effects import MODELS
+    e = [t for t in MODELS['per_material']['thetas'](['steel']) if t.name == 'e_seed_seed'][0]
+    assert not e.acts('cylinder_lift.py', {'wall_material': 'steel'})
+    assert e.acts('cylinder_lift.py', {'wall_material': 'steel'}, 'quick')
+    assert not e.acts('single_incline.py', {'wall_material': 'steel'}, 'quick')

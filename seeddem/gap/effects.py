@@ -133,14 +133,16 @@ class Theta:
             return False
         return True
 
-    def acts(self, scene, conditions):
+    def acts(self, scene, conditions, tier='smoke'):
         """Does it change the observables (a finite difference is needed)? Restitution does not act on a
         seed on a slowly tilting plate (its value is still set, so that runs stay the same settings)."""
         if scene == 'single_incline.py' and all(s.startswith('e_') for s in self.sets):
             return False
-        if scene == 'cylinder_lift.py' and all(s.startswith('e_') for s in self.sets):
+        if scene == 'cylinder_lift.py' and all(s.startswith('e_') for s in self.sets) and tier == 'smoke':
             return False          # cost: paper 1's screening (Table 3) gives e 0.4 -> 0.6 about -0.8 deg, below the
-                                  # smoke lift's fill scatter; no finite difference is run for it there
+                                  # smoke lift's fill scatter; no finite difference is run for it there. At quick it
+                                  # acts: the quick screening under edem_lever has C (e seed-seed 0.48 -> 0.72)
+                                  # -2.46 deg, p 0.009 (docs/VALIDATION.md), about 1 deg per step of 0.1
         return self.applies(scene, conditions)
 
 

@@ -223,11 +223,11 @@ def model_table(rows, model, sim, effects=None):
         R0, Rfd, Rp = REPLICATES[scene]
         plan[(exp, pt)] = {'c': add(None, exp, cond, {}, None, R0), 'fd': {}, 'eff': {}}
         for t in thetas:
-            if t.acts(scene, cond):
+            if t.acts(scene, cond, tier):
                 plan[(exp, pt)]['fd'][t.name] = add(None, exp, cond, {t.name: t.start + t.step_for(scene)}, None, Rfd)
         for e in effects:
             if e == 'wall_friction' and scene in SINGLE_SCENES and \
-                    any('mus_seed_wall' in t.sets and t.acts(scene, cond) for t in thetas):
+                    any('mus_seed_wall' in t.sets and t.acts(scene, cond, tier) for t in thetas):
                 continue       # one seed on a plate: dmu_wall is exactly a shift of a baseline parameter
             for lv in EFFECTS[e].probes_for(scene):
                 plan[(exp, pt)]['eff'][(e, lv)] = add(None, exp, cond, {}, (e, lv), Rp)
