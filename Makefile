@@ -5,7 +5,7 @@ PYTEST  := .venv/bin/pytest
 FIDELITY ?= smoke
 JOBS    ?= 1
 
-.PHONY: test-yade-quick profile-checkpoint lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
+.PHONY: test-yade-quick profile-checkpoint lift-compare archive-export archive restore compare-calibrations adaptive fill-reuse fidelity-cost gap gap-archive gap-synth gap-validate metering metering-l4 metering-supplementary metering-speed metering-geometry status bench-runner check-input study setup test test-fast demo geometry angle lift lift-trend bench clean help pb steepest bbd optimize validate calibration
 
 help:
 	@echo "make demo      - the main job on embedded defaults (results/demo/)"
@@ -194,6 +194,12 @@ GAP_EFFECTS = $(if $(EFFECTS),--effects $(EFFECTS))
 gap: setup
 	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }
 	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) $(if $(filter physical,$(DATA)),real,diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT))) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
+
+# the real case's model side (the run cache) and its reports into archive/gap-<tier>/ (make demo quotes
+# report/summary.md; make restore FROM=archive/gap-<tier> then make gap DATA=physical TIER=<tier> rebuilds them)
+gap-archive: setup
+	$(PY) -m seeddem.runs.archive pack $(or $(CACHE),results/gap/_runs) --to archive/gap-$(or $(TIER),smoke)
+	$(PY) -c "from seeddem.gap.realcase import archive_report as a; print(a('$(or $(OUT),results/gap/physical-$(or $(TIER),smoke))', 'archive/gap-$(or $(TIER),smoke)/report'))"
 
 gap-synth: setup
 	@test -n "$(TRUTH)" -a -n "$(OUT)" || { echo "usage: make gap-synth TRUTH=truth.toml OUT=data.json"; exit 2; }

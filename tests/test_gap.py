@@ -527,3 +527,19 @@ def test_restitution_gets_a_lift_finite_difference_at_quick_only():
     assert not e.acts('cylinder_lift.py', {'wall_material': 'steel'})
     assert e.acts('cylinder_lift.py', {'wall_material': 'steel'}, 'quick')
     assert not e.acts('single_incline.py', {'wall_material': 'steel'}, 'quick')
+
+
+def test_the_real_case_reports_are_archived_whole(tmp_path):
+    from seeddem.gap.realcase import archive_report
+    out = tmp_path / 'physical-quick'
+    (out / 'physical').mkdir(parents=True)
+    (out / 'summary.md').write_text('# the real case\n')
+    (out / 'physical' / 'report.md').write_text('report\n')
+    (out / 'physical' / 'scratch.tmp').write_text('not archived\n')
+    with pytest.raises(FileNotFoundError, match='summary.md'):
+        archive_report(tmp_path / 'nothing', tmp_path / 'a' / 'report')
+    dest = archive_report(out, tmp_path / 'a' / 'report')
+    assert (dest / 'physical' / 'report.md').exists() and not (dest / 'physical' / 'scratch.tmp').exists()
+    (out / 'summary.md').write_text('# again\n')
+    assert (archive_report(out, dest) / 'summary.md').read_text() == '# again\n'
+    assert sorted(p.name for p in (tmp_path / 'a').iterdir()) == ['report']

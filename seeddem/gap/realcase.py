@@ -7,6 +7,7 @@
 Model ``per_material``; the model side is cached in results/gap/_runs (shared with the validation suite), at
 a tier of the diagnosis (effects.TIERS: the lift's pile, 150 seeds at smoke, 1000 at quick).
 """
+import shutil
 import sys
 import time
 from collections import Counter
@@ -70,3 +71,21 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         lines.append('%d model-side run(s) failed or missing, left out of every fit: %s.' % (
             len(sim.failures), '; '.join('%d x %s' % (n, w) for w, n in why.most_common())))
     return lines
+
+
+def archive_report(out, dest):
+    """Copy the real case's reports (``out``: markdown, JSON, figures) to ``dest`` (archive/gap-<tier>/report),
+    replacing it whole: a report is never half-written there."""
+    out, dest = Path(out), Path(dest)
+    if not (out / 'summary.md').exists():
+        raise FileNotFoundError('%s/summary.md: run the real case first (make gap DATA=physical)' % out)
+    tmp = dest.with_name(dest.name + '.tmp')
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(out, tmp, ignore=lambda d, names: [n for n in names if not n.endswith(('.md', '.png', '.json'))
+                                                       and not (Path(d) / n).is_dir()])
+    old = dest.with_name(dest.name + '.old')
+    if dest.exists():
+        dest.rename(old)
+    tmp.rename(dest)
+    shutil.rmtree(old, ignore_errors=True)
+    return dest
