@@ -72,6 +72,16 @@ def test_l4_runs_follow_table8():
     assert [metering.paper_rate(p["wheel_speed_rpm"], p["groove_radius"], p["groove_count"]) for _, p in runs] == want
 
 
+def test_fewer_replicates_are_the_first_runs_of_the_full_design():
+    _, all_runs = metering.design_runs("l4", "smoke")
+    _, first = metering.design_runs("l4", "smoke", replicates=1)
+    assert first == all_runs[:4]
+    for bad in (0, 4):
+        with pytest.raises(InputError) as e:
+            metering.design_runs("l4", "smoke", replicates=bad)
+        assert e.value.field == "replicates" and "[1, 3]" in str(e.value)
+
+
 def test_paper_reference_rates():
     assert metering.paper_rate(24.25, 0.003, 20) == (2.02, "Table 9")
     assert metering.paper_rate(55.67, 0.003, 16) == (3.39, "Table 9")

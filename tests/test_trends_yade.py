@@ -60,8 +60,9 @@ def test_repose_angle_rises_with_seed_seed_rolling_friction(lift_sweeps):
 @pytest.fixture(scope="module")
 def l4(tmp_path_factory):
     out = tmp_path_factory.mktemp("l4")
-    metering.run_one_study("l4", out=out, fidelity="smoke", jobs=2, log=None)
-    spec, runs = metering.design_runs("l4", "smoke")
+    # the first replicate of each row (designs/metering_l4.toml has 3: 12 runs, 15 min of the suite)
+    metering.run_one_study("l4", out=out, fidelity="smoke", jobs=2, log=None, replicates=1)
+    spec, runs = metering.design_runs("l4", "smoke", replicates=1)
     from seeddem.runs.study import run_study
     res = run_study("fluted_wheel.py", runs, out, jobs=1, log=None)          # all done: read from the catalogue
     return [(p, res[n]) for n, p in runs]

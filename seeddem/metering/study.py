@@ -72,9 +72,13 @@ def _log(log, text):
 
 # ---------------------------------------------------------------------------------------------- runs
 
-def design_runs(study, fidelity, overrides=None):
-    """(spec, [(name, params)]) of a study's factor file: factors + [fixed] + overrides + tier + seed."""
+def design_runs(study, fidelity, overrides=None, replicates=None):
+    """(spec, [(name, params)]) of a study's factor file: factors + [fixed] + overrides + tier + seed;
+    ``replicates`` (1 to the file's): the first replicates only (the same runs, fewer of them)."""
     spec = load_factor_file(PROJECT_ROOT / "designs" / study_paper.EXPERIMENTS[STUDIES[study]])
+    if replicates is not None and not 1 <= int(replicates) <= spec.replicates:
+        raise InputError("replicates", f"must be an integer in [1, {spec.replicates}] (the design file's), "
+                                       f"got {replicates!r}")
     d = doe.build_design(spec)
     varied = {f.parameter for f in spec.real_factors}
     for k in overrides or {}:
@@ -84,7 +88,7 @@ def design_runs(study, fidelity, overrides=None):
             raise InputError(f"set.{k}", "is set per run by the study (use --fidelity for the tier)")
     runs = []
     # replicate 1 keeps the unreplicated names and seeds, so adding replicates reuses the runs already done
-    for rep in range(1, spec.replicates + 1):
+    for rep in range(1, int(replicates or spec.replicates) + 1):
         for i, (lab, row) in enumerate(zip(d.labels, d.actual)):
             p = dict(spec.fixed)
             p.update(overrides or {})
@@ -394,7 +398,7 @@ def speed_fit_lines(fit, points, means, replicates):
 
 
 def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overrides=None, timeout=None,
-                  allow_missing=False, log=sys.stderr, run=True):
+                  allow_missing=False, log=sys.stderr, run=True, replicates=None):
     """One study; returns a dict with the summary path and the figures. ``run=False``: no simulation, the
     runs already done are analysed (the rest are reported as not run)."""
     exp = STUDIES[study]
@@ -404,7 +408,7 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
         path = study_paper.run(exp, out, source=source, allow_missing=allow_missing)
         return {"summary": path, "source": source}
     t0 = time.time()
-    spec, runs = design_runs(study, fidelity, overrides)
+    spec, runs = design_runs(study, fidelity, overrides, replicates)
     atomic_write_json(out / "design.json", {"study": exp, "fidelity": fidelity, "runs": runs})
     timeout = TIMEOUT_S.get(fidelity) if timeout is None else timeout
     _log(log, f"{exp}: {len(runs)} runs at `{fidelity}`")
@@ -452,7 +456,7 @@ def run_one_study(study, out=None, fidelity="smoke", source="sim", jobs=1, overr
     rate_plot(out, runs, results, spec, fit)
     lines += _balance_lines(runs, results) + _trend_lines(runs, results)
     if fit is not None:
-        lines += speed_fit_lines(fit, ok, means, spec.replicates)
+        lines += speed_fit_lines(fit, ok, means, int(replicates or spec.replicates))
     if comp:
         settings = {}                        # replicate fills of one setting: the ratio of their mean rate
         ratio = COMPARISON_COLUMNS.index("Ours / paper")
