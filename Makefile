@@ -184,7 +184,8 @@ metering-geometry: setup
 
 # Sim-to-real gap diagnosis (issue 6, seeddem/gap/): runs shared through results/gap/_runs (run cache).
 #   make gap DATA=data.json [MODEL=tied|per_material] [HOLDOUT=lift]  -> results/gap/<name>/report.md
-#   make gap DATA=physical [TIER=quick]   the real case (paper 1 + 2's measurements, 3 splits) -> results/gap/physical-<tier>/
+#   make gap DATA=physical [TIER=quick] [OFFLINE=1]   the real case (paper 1 + 2's measurements, 3 splits; OFFLINE: from
+#     the cache or a restored archive only, nothing simulated) -> results/gap/physical-<tier>/
 #   make gap-synth TRUTH=truth.toml OUT=data.json                      (truth format: docs/guides/gap.md, designs/gap/truth)
 #   make gap-validate [TRUTH_DIR=designs/gap/truth]                    -> results/gap-validate/summary.md
 #   every gap target: CACHE=dir (the run cache), EFFECTS=a,b (candidate effects; default the whole library),
@@ -193,7 +194,7 @@ GAP_CACHE = $(if $(CACHE),--cache $(CACHE)) $(if $(TIER),--tier $(TIER))
 GAP_EFFECTS = $(if $(EFFECTS),--effects $(EFFECTS))
 gap: setup
 	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) $(if $(filter physical,$(DATA)),real,diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT))) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) $(if $(filter physical,$(DATA)),real $(if $(OFFLINE),--offline),diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT))) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
 
 # the real case's model side (the run cache) and its reports into archive/gap-<tier>/ (make demo quotes
 # report/summary.md; make restore FROM=archive/gap-<tier> then make gap DATA=physical TIER=<tier> rebuilds them)

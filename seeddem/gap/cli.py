@@ -4,7 +4,7 @@
     python -m seeddem.gap.cli synth TRUTH.toml OUT.json
     python -m seeddem.gap.cli validate [--truth-dir designs/gap/truth] [--out results/gap-validate] [--effects a,b]
     python -m seeddem.gap.cli levels TRUTH.toml [--out levels.md]   # the detectability rule's truth levels
-    python -m seeddem.gap.cli [--tier quick] real [--out DIR]   # the real case: the embedded physical data, 3 splits
+    python -m seeddem.gap.cli [--tier quick] real [--out DIR] [--offline]   # the real case: physical data, 3 splits
     python -m seeddem.gap.cli physical-data        # rewrite the embedded physical data from paperdata
 
 Bad input: one line naming the field on stderr, exit status 2.
@@ -297,7 +297,8 @@ def cmd_real(a):
     from seeddem.gap import realcase
     tier = a.tier or 'smoke'
     out = Path(a.out or 'results/gap/physical-%s' % tier)
-    lines = realcase.run(out, cache=a.cache, jobs=a.jobs, effects=chosen_effects(a.effects), tier=tier)
+    lines = realcase.run(out, cache=a.cache, jobs=a.jobs, effects=chosen_effects(a.effects), tier=tier,
+                         offline=a.offline)
     text = ('# The real case at tier %s\n\nMade %s at commit %s (the model-side runs\' own scene code versions: '
             'their run.json in the archive).\n\n' % (tier, time.strftime('%Y-%m-%d'), git_commit()) +
             '\n'.join(lines) + '\n')
@@ -339,6 +340,8 @@ def main(argv=None):
     rc = sub.add_parser('real', help='the real case: the embedded physical data, both ways round and together')
     rc.add_argument('--out')
     rc.add_argument('--effects', help='comma-separated candidate effects (default: the whole library)')
+    rc.add_argument('--offline', action='store_true', help='simulate nothing: every run from the cache or a '
+                                                           'restored archive (a missing one counts as failed)')
     sub.add_parser('physical-data')
     a = ap.parse_args(argv)
     try:
