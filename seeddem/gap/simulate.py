@@ -30,7 +30,7 @@ from seeddem.gap import diagnose as D
 from seeddem.gap.effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SINGLE_SCENES, check_tier, fixed_settings, scene_fixed
 
 DEFAULT_CACHE = Path('results/gap/_runs')
-TIMEOUT_S = {'smoke': 900, 'quick': 3600}
+TIMEOUT_S = {'smoke': 900, 'quick': 7200}
 TRUTH_SEED_BASE = 100000     # truth runs (gap-synth) use seeds from here up; the model side never reads them
 
 
@@ -88,7 +88,8 @@ class Simulator:
     def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=None, log=sys.stderr, tier='smoke', offline=False):
         self.cache_dir = Path(cache_dir)
         self.tier = check_tier(tier)
-        # per run: a smoke lift takes ~1 min, a quick one 5-10 (cohesion's PyRunner more); 4x that is a hang
+        # per run: a smoke lift takes ~1 min, a quick one 10-25 (cohesion's PyRunner: 25 min alone, ~45 beside
+        # three other jobs); a few times that is a hang
         self.jobs, self.timeout, self.log = jobs, timeout or TIMEOUT_S[self.tier], log
         self.offline = offline   # True: every run must be cached or archived (run_study's MissingRuns if not)
         self.asked = set()
