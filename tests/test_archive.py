@@ -128,16 +128,3 @@ def test_export_writes_an_archived_studys_runs_as_a_run_table(tmp_path):
     with pytest.raises(InputError, match="its studies: results/x/pb, results/x/validate"):
         arch_mod.export(arch, "results/y", to)
 
-
-def test_an_offline_study_reuses_what_is_archived_and_names_what_is_not(tmp_path, no_yade):
-    db1, db2 = tmp_path / "cat1.sqlite", tmp_path / "cat2.sqlite"
-    runs, r = _done_run(tmp_path, db1, "a", 1, 0.42)
-    archive.pack([tmp_path / "s1"], tmp_path / "archive" / "x", db1, log=None)
-    archive.restore([tmp_path / "archive" / "x"], db2, dest=tmp_path / "restored", log=None)
-    more = runs + [("b", {"fidelity": "smoke", "seed": 2, "n_orientations": 2})]
-    with pytest.raises(study.MissingRuns, match="1 run") as e:
-        study.run_study(SCENE, more, tmp_path / "s2", catalogue=db2, log=None, offline=True)
-    assert e.value.names == ["b"]
-    assert C.Catalogue(db2).attempts(r.key) == []                  # nothing was started
-    res = study.run_study(SCENE, runs, tmp_path / "s2", catalogue=db2, log=None, offline=True)["a"]
-    assert res.ok and res.result["e_rebound_mean"] == 0.42

@@ -509,7 +509,7 @@ def test_the_real_case_reports_prediction_evidence_and_failures(tmp_path, monkey
     with their evidence, the predicted repose angle (the ruler, as paper 1 read its physical piles)."""
     from seeddem.gap import realcase
     sim = FakeSimulator()
-    sim.failures['lift-x'] = 'not in the archive (offline: not simulated)'
+    sim.failures['lift-x'] = 'not in the cache or archive (offline)'
     monkeypatch.setattr(realcase, 'Simulator', lambda *a, **k: sim)
     lines = realcase.run(tmp_path, tier='quick')
     text = '\n'.join(lines)
@@ -543,3 +543,13 @@ def test_the_real_case_reports_are_archived_whole(tmp_path):
     (out / 'summary.md').write_text('# again\n')
     assert (archive_report(out, dest) / 'summary.md').read_text() == '# again\n'
     assert sorted(p.name for p in (tmp_path / 'a').iterdir()) == ['report']
+
+
+def test_an_offline_simulator_simulates_nothing_and_names_what_it_lacks(tmp_path, monkeypatch):
+    monkeypatch.setenv('SEEDDEM_CATALOGUE', str(tmp_path / 'cat.sqlite'))
+    from seeddem.gap.effects import MODELS
+    th = MODELS['tied']['thetas'](['steel'])
+    P = simulate.scene_params('drop', {'wall_material': 'steel', 'drop_height': 0.5}, {}, th, 'tied')
+    sim = simulate.Simulator(tmp_path / 'cache', offline=True, log=None)
+    assert sim.run([('drop', P)]) == [None]
+    assert sim.simulated == 0 and list(sim.failures.values()) == ['not in the cache or archive (offline)']

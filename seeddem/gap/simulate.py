@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from seeddem.runs.study import MissingRuns, run_study
+from seeddem.runs.study import done_results, run_study
 from seeddem.gap import diagnose as D
 from seeddem.gap.effects import BASE_OFF, EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES, REPLICATES, SINGLE_SCENES, check_tier, fixed_settings, scene_fixed
 
@@ -91,7 +91,7 @@ class Simulator:
         # per run: a smoke lift takes ~1 min, a quick one 10-25 (cohesion's PyRunner: 25 min alone, ~45 beside
         # three other jobs); a few times that is a hang
         self.jobs, self.timeout, self.log = jobs, timeout or TIMEOUT_S[self.tier], log
-        self.offline = offline   # True: every run must be cached or archived (run_study's MissingRuns if not)
+        self.offline = offline   # True: every run from the cache or a restored archive (study.done_results)
         self.asked = set()
         self.simulated = 0
         self.wall_s = 0.0
@@ -149,29 +149,21 @@ class Simulator:
             if not runs:
                 continue
             before = {n for n in runs if (self.cache_dir / 'runs' / n / 'result.json').exists()}
-            try:
-                rr = run_study(scene, sorted(runs.items()), self.cache_dir, jobs=self.jobs, timeout=self.timeout,
-                               log=self.log, offline=self.offline)
-            except MissingRuns as e:
-                # offline: a run the archive lacks (failed when it ran -- failed runs are not archived -- or
-                # never run) counts as failed, named in the report's failures, never simulated here
-                for n in e.names:
-                    self.failures[n] = 'not in the archive (offline: not simulated)'
-                    results[n] = None
-                    self.asked.add(n)
-                rest = sorted((n, P) for n, P in runs.items() if n not in set(e.names))
-                rr = run_study(scene, rest, self.cache_dir, jobs=self.jobs, timeout=self.timeout, log=self.log,
-                               offline=True) if rest else {}
+            # offline: only what the cache or a restored archive holds; a run it lacks (failed when it ran --
+            # failed runs are not archived -- or never run) counts as failed, named in the failures
+            rr = (done_results(scene, sorted(runs.items()), self.cache_dir) if self.offline else
+                  run_study(scene, sorted(runs.items()), self.cache_dir, jobs=self.jobs, timeout=self.timeout,
+                            log=self.log))
             for name, r in rr.items():
                 self.asked.add(name)
-                if name not in before:
+                if name not in before and not self.offline:
                     self.simulated += 1
                     self.wall_s += float(r.wall_time_s or 0.0)
                 if r.ok:
                     results[name] = r.result
                     self.cost_s[name] = float(r.result.get('wall_time_s') or r.wall_time_s or 0.0)
                 else:
-                    self.failures[name] = r.reason
+                    self.failures[name] = 'not in the cache or archive (offline)' if self.offline else r.reason
                     results[name] = None
             self._index = None
         out = []

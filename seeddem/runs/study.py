@@ -192,18 +192,9 @@ def write_batch_table(study_dir, items, name="batch.table"):
     return atomic_write_text(Path(study_dir) / name, text)
 
 
-class MissingRuns(RuntimeError):
-    """An offline study asked for runs that are neither done nor archived (restored) in the catalogue."""
-
-    def __init__(self, study_dir, names):
-        self.names = list(names)
-        super().__init__('%s: %d run(s) not done and not in the catalogue (offline: nothing is simulated), e.g. %s'
-                         % (study_dir, len(self.names), ', '.join(self.names[:3])))
-
-
 def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=sys.stderr, *,
               runner=None, scheduler=None, client=None, catalogue=None, retries=1, validate=True,
-              timeouts=None, wait_poll_s=2.0, offline=False):
+              timeouts=None, wait_poll_s=2.0):
     """runs: list of (name, params) or (name, params, script). Returns {name: RunResult} in the given order.
 
     ``jobs``: parallel runs (None: one per core; ignored by the Dask runner, which submits every run and
@@ -211,8 +202,7 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     threads per run (None: ``$THREADS`` or 1); ``catalogue``: path of the SQLite catalogue (default
     ``$SEEDDEM_CATALOGUE`` or ``results/catalogue.sqlite``); ``retries``: automatic retries of a retryable
     fault; ``validate=False`` skips the parameter schema (scripts that are not scenes, e.g. test faults);
-    ``timeouts``: {run name: seconds} overriding ``timeout`` for those runs; ``offline``: simulate nothing,
-    raise ``MissingRuns`` if a run is neither done here nor in the catalogue (a report rebuilt from an archive)."""
+    ``timeouts``: {run name: seconds} overriding ``timeout`` for those runs."""
     study_dir = Path(study_dir)
     threads = threads or _env_int("THREADS", 1)
     runner, scheduler = _resolve_runner(runner, scheduler, client)
@@ -233,8 +223,6 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
             out[r.name] = hit
         else:
             todo.append(r)
-    if offline and todo:
-        raise MissingRuns(study_dir, [r.name for r in todo])
     cat.recover({r.key for r in todo})
 
     close_client = False
