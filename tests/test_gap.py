@@ -194,6 +194,10 @@ def test_holdout_split_predicts_the_lift_from_single_seed_tests():
     assert H['gap_before_all'] > 2    # single-seed tests say nothing of rolling resistance
     # ... so its level cannot be recalibrated from them: the fold is skipped (with the reason), not scored
     assert H['folds'] == 0 and len(H['skipped']) == 1 and 'not identifiable' in H['skipped'][0][1]
+    # ... but the baseline's own prediction of the lift stands (the real case's predicted repose angle)
+    lift = [i for i, r in enumerate(res['rows']) if r.experiment == 'lift']
+    assert all(math.isnan(H['z_before'][i]) and math.isfinite(H['error_before'][i]) for i in lift)
+    assert all(np.sign(H['error_before'][i]) == np.sign(H['z_before_all'][i]) for i in lift)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -514,9 +518,14 @@ def test_the_real_case_reports_prediction_evidence_and_failures(tmp_path, monkey
     lines = realcase.run(tmp_path, tier='quick')
     text = '\n'.join(lines)
     assert text.count('Evidence: best ') == 3 and text.count('; runner-up ') == 3
-    assert 'Predicted repose angle (repose_angle_ruler_deg) from the single-seed tests' in text
+    # the double's single-seed tests cannot pin its lift's seed-seed friction: no prediction, the reason, and
+    # the start point's reading, labelled as such
+    assert 'No prediction of the repose angle (repose_angle_ruler_deg) from the single-seed tests: the other rows ' \
+           'identify 7 of the 8 baseline combinations. At the start point (mus_seed_seed 0.56)' in text
     assert 'quick model' in text and '1000 seeds' in text
     assert '1 model-side run(s) failed or missing' in text
+    assert lines[0].startswith('**Provisional: 1 model-side run(s) failed or missing')
+    assert 'nan' not in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ['physical', 'physical-holdout-incline-drop',
                                                            'physical-holdout-lift']
 
@@ -553,3 +562,29 @@ def test_an_offline_simulator_simulates_nothing_and_names_what_it_lacks(tmp_path
     sim = simulate.Simulator(tmp_path / 'cache', offline=True, log=None)
     assert sim.run([('drop', P)]) == [None]
     assert sim.simulated == 0 and list(sim.failures.values()) == ['not in the cache or archive (offline)']
+
+
+def test_the_predicted_repose_angle_line_says_where_it_comes_from():
+    """realcase._predicted_lift: a prediction when the single-seed tests identify the lift's combinations; else
+    the start point's reading with heldout's reason; nothing numeric without a model value."""
+    from types import SimpleNamespace as NS
+    from seeddem.gap.realcase import _predicted_lift
+    rows = [NS(experiment='drop', observable='restitution', mean=0.46, sd=0.03),
+            NS(experiment='lift', observable='repose_angle_ruler_deg', mean=25.25, sd=0.49)]
+    res = dict(rows=rows, keep=np.array([True, True]), names=['mus_seed_seed', 'e_wall'],
+               theta0=np.array([0.56, 0.5]), sigma=np.array([0.04, 1.5]),
+               table=dict(f0=np.array([0.3, 29.0]), J=np.array([[0.0, 0.1], [5.0, 0.0]])),
+               heldout=dict(error_before=np.array([np.nan, -2.0]), z_before_all=np.array([np.nan, -1.25]),
+                            skipped=[]))
+    assert _predicted_lift(res, 'quick') == [
+        '  Predicted repose angle (repose_angle_ruler_deg) from the single-seed tests: 27.25 deg (quick model) '
+        'against the measured 25.25 ± 0.49 deg (+1.2 predictive sd).']
+    res['heldout'].update(error_before=np.array([np.nan, np.nan]),
+                          skipped=[([1], 'the other rows identify 1 of the 2 baseline combinations')])
+    line, = _predicted_lift(res, 'quick')
+    assert 'No prediction' in line and 'identify 1 of the 2' in line and '(mus_seed_seed 0.56)' in line
+    assert 'reads 29.00 deg' in line and 'model sigma 1.50 deg' in line
+    res['table']['f0'][1] = np.nan
+    assert _predicted_lift(res, 'quick') == [
+        '  No predicted repose angle (repose_angle_ruler_deg): the other rows identify 1 of the 2 baseline '
+        'combinations.']

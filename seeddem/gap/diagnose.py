@@ -409,9 +409,9 @@ def heldout(e0, Jsc, C, best, mask=None, k_full=None):
     before and after, with its reason. Rows where the best effect's signature is unknown take no part.
     gap = rms of the studentised held-out residuals; shrink = excess_shrink (the gap above the noise floor).
     Returns dict(z_before, z_after, gap_before, gap_after, shrink, shrink_raw, excess_before, excess_after,
-    skipped [(rows, reason)], folds, mode, error_before (the baseline's raw prediction error y - y_hat, in the
-    row's units: the predicted value is y - error), z_before_all / gap_before_all: the baseline's prediction on every
-    fold it can identify, the ones skipped only because the effect is not identifiable there included)."""
+    skipped [(rows, reason)], folds, mode, and the baseline's prediction on every fold it can identify, the ones
+    skipped only because the effect is not identifiable there included: error_before (its raw prediction error
+    y - y_hat, in the row's units: the predicted value is y - error), z_before_all / gap_before_all)."""
     n = len(e0)
     C = np.asarray(C, float)
     known = best['known'] if best is not None else np.ones(n, bool)
@@ -449,11 +449,11 @@ def heldout(e0, Jsc, C, best, mask=None, k_full=None):
         u, _ = fit_pinned(rt, Jt, idt['V'], k_full)
         sd_b = np.sqrt(np.diag(prediction_residual_cov(C, held, train, X)))
         zb_all[held] = (e0[held] - Jsc[held] @ u) / sd_b      # the baseline's prediction, identifiable
+        eb[held] = e0[held] - Jsc[held] @ u
         if not ok:
             continue
         folds += 1
         zb[held] = zb_all[held]
-        eb[held] = e0[held] - Jsc[held] @ u
         if best is None:
             za[held] = zb[held]
             continue

@@ -13,6 +13,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
+
 from seeddem.gap import data as gdata
 from seeddem.gap import report
 from seeddem.gap.effects import EFFECTS
@@ -46,30 +48,56 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
             ('best' if k == 0 else 'runner-up'), e, EFFECTS[e].param, res['effects'][e]['level'],
             res['effects'][e]['dchi2'], res['effects'][e]['p_effect'], res['effects'][e]['detectable'])
             for k, e in enumerate(rk))
-        lines.append('- **%s**: %s; held-out gap %.2f -> %.2f with `%s` (shrink %s); baseline chi2 %.1f on %d dof. '
-                     'Report: [%s](%s)' % (title, res['verdict'], H['gap_before'], H['gap_after'], res['best'],
-                                            '%.0f %%' % (100 * H['shrink']) if H['shrink'] == H['shrink'] else '—',
+        lines.append('- **%s**: %s; held-out gap %s -> %s with `%s` (shrink %s); baseline chi2 %.1f on %d dof. '
+                     'Report: [%s](%s)' % (title, res['verdict'], report.fmt(H['gap_before']),
+                                            report.fmt(H['gap_after']), res['best'], report.pct(H['shrink']),
                                             res['base']['chi2'], res['base']['dof'], path, path))
         if evidence:
             lines.append('  Evidence: %s.' % evidence)
         if hold == ['lift']:
-            # the predicted value is the measurement minus the raw prediction error (z is that error over the
-            # predictive sd, not over the measurement's sigma)
-            lift = [(r, z, e) for r, z, e in zip(res['rows'], H['z_before'], H['error_before'])
-                    if r.experiment == 'lift']
-            for r, z, e in lift:
-                lines.append('  Predicted repose angle (%s) from the single-seed tests: %.2f deg (%s model) against '
-                             'the measured %.2f ± %.2f deg (%+.1f predictive sd).' % (
-                                 r.observable, r.mean - e, tier, r.mean, r.sd, -z))
+            lines += _predicted_lift(res, tier)
     lines.append('')
     if effects is not None:
         lines.append('Candidates tested: %s.' % ', '.join(effects))
     lines.append('(%d model-side simulations used, %d new, %.0f s; %s -- see the reports)' % (
         len(sim.asked), sim.simulated, time.time() - t0, PILES[tier]))
     if sim.failures:
+        lines.insert(0, '**Provisional: %d model-side run(s) failed or missing (named at the end); every verdict '
+                        'below is fitted without them.**' % len(sim.failures))
+        lines.insert(1, '')
         why = Counter(str(v).split('\n')[0][:80] for v in sim.failures.values())
         lines.append('%d model-side run(s) failed or missing, left out of every fit: %s.' % (
             len(sim.failures), '; '.join('%d x %s' % (n, w) for w, n in why.most_common())))
+    return lines
+
+
+def _predicted_lift(res, tier):
+    """The repose angle the single-seed tests predict, one line per lift row. Where they cannot identify the
+    baseline combinations the lift needs (heldout's skipped reason), the model's reading at the start point
+    is given instead, labelled as such: the start values' uncertainty is in no predictive sd."""
+    H, T = res['heldout'], res['table']
+    f0, J = T['f0'][res['keep']], T['J'][res['keep']]
+    why = '; '.join(w for _, w in H['skipped']) or 'a lift setting it needs has no run'
+    lines = []
+    for i, r in enumerate(res['rows']):
+        if r.experiment != 'lift':
+            continue
+        e, z = H['error_before'][i], H['z_before_all'][i]
+        if np.isfinite(e):
+            # the predicted value is the measurement minus the raw prediction error (z is that error over the
+            # predictive sd, not over the measurement's sigma)
+            lines.append('  Predicted repose angle (%s) from the single-seed tests: %.2f deg (%s model) against '
+                         'the measured %.2f ± %.2f deg (%+.1f predictive sd).' % (
+                             r.observable, r.mean - e, tier, r.mean, r.sd, -z))
+        elif np.isfinite(f0[i]):
+            start = ', '.join('%s %.3g' % (n, v) for n, v, d in zip(res['names'], res['theta0'], J[i]) if d)
+            lines.append('  No prediction of the repose angle (%s) from the single-seed tests: %s. At the start '
+                         'point (%s) the %s model reads %.2f deg against the measured %.2f ± %.2f deg (model '
+                         'sigma %.2f deg; the start values\' own uncertainty is not in it).' % (
+                             r.observable, why, start or 'every parameter at its start', tier, f0[i], r.mean,
+                             r.sd, res['sigma'][i]))
+        else:
+            lines.append('  No predicted repose angle (%s): %s.' % (r.observable, why))
     return lines
 
 
