@@ -242,7 +242,7 @@ def section_gap(out, jobs, live=False):
         lines += ["##" + l if l.startswith("#") else l for l in best.read_text().splitlines()]
     else:
         lines += ["No real-data gap report is archived yet. `make gap DATA=physical TIER=quick` makes one "
-                  "(about 40 quick lifts, 8-10 CPU-hours: 4-5 hours at JOBS=2, resumable); `make demo FULL=1` runs the smoke "
+                  "(about 40 quick lifts, about 10 CPU-hours: 5-7 hours at JOBS=2, resumable); `make demo FULL=1` runs the smoke "
                   "one here (about an hour)."]
     return lines
 
