@@ -100,3 +100,25 @@ def test_cohesion_raises_the_sliding_angle_of_a_sphere_as_coulomb_says(tmp_path)
     lhs, rhs = math.tan(a), mu * (1 + B / math.cos(a))
     assert lhs == pytest.approx(rhs, rel=0.02), (math.degrees(a), lhs, rhs)
     assert r.result['contact_law']['cohesion']['bond'] == B
+
+
+@requires_yade
+def test_cohesion_holds_the_lifted_pile_together_instead_of_spreading_it(tmp_path):
+    """A smoke lift, same seed, bond 0 and 0.3: the pull keeps the pile on the plate, no wider, and steeper.
+    Before 2026-12-24 a seed-wall bridge outlived the lifted cylinder with its full pull: bond 0.3 spread the
+    base from 30 to 52 mm, lost 9 seeds and lowered the angle by 2.9 deg (docs/VALIDATION.md)."""
+    from seeddem.gap.effects import MODELS
+    from seeddem.gap.simulate import scene_params
+    from seeddem.runs.runner import run_scene
+    thetas = MODELS['per_material']['thetas'](['steel'])
+    res = {}
+    for bond in (0.0, 0.3):
+        P = scene_params('lift', {'wall_material': 'steel'}, {}, thetas, 'per_material',
+                         effect=('moisture_cohesion', bond) if bond else None, seed=1, tier='smoke')
+        r = run_scene('cylinder_lift.py', P, tmp_path / ('b%g' % bond), timeout=900)
+        assert r.ok, r.reason
+        res[bond] = r.result
+    dry, wet = res[0.0], res[0.3]
+    assert wet['n_seeds_lost'] == 0
+    assert wet['base_radius_m'] < 1.1 * dry['base_radius_m'], (wet['base_radius_m'], dry['base_radius_m'])
+    assert wet['repose_angle_deg'] > dry['repose_angle_deg'], (wet['repose_angle_deg'], dry['repose_angle_deg'])

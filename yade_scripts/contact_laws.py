@@ -77,6 +77,8 @@ CALIBRATION_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'res
 _FLAG = 1e-300          # hertz_mindlin: MindlinPhys.ktw value that marks a contact as already set up
 _LIN_FLAG = 2           # linear: ViscElPhys.mRtype value that marks it (mR stays 0, so mRtype is unused)
 _HOOK = '_contact_laws_step'
+BEHIND_WALL = 0.05        # cohesion: a seed-wall bridge whose seed is this share of the rupture gap behind the
+                          # wall plane, with no contact, has lost its wall
 
 
 # ---------------------------------------------------------------------------------------------
@@ -633,8 +635,10 @@ class ContactLaw:
         again only at a new contact, as YADE's ViscElCapMat bridges do). Stretching a bridge costs
         about F0 x rupture / 2 per separation: the dissipative part (rebounds lose it). Walls are taken as
         the plane of the last contact. Forces are held (O.forces.setPermF on the member spheres) for
-        cohesion_period steps. F0 / (m g) is the Bond number: 0.5 means each contact pulls with half the
-        seed weight (YADE_NOTES 1.4: a 1e-11 m3 water bridge between 1 mm spheres pulls with ~4e-4 N,
+        cohesion_period steps. A seed-wall bridge also breaks when its seed is BEHIND_WALL x the rupture gap
+        behind the wall's plane without a contact: the wall has left (before 2026-12-24 such a bridge kept its
+        full pull for good and spread the lifted pile, docs/VALIDATION.md). F0 / (m g) is the Bond number:
+        0.5 means each contact pulls with half the seed weight (YADE_NOTES 1.4: a 1e-11 m3 water bridge between 1 mm spheres pulls with ~4e-4 N,
         1.6 seed weights)."""
         bond = float(self.P.get('cohesion_bond', 0.0) or 0.0)
         if bond <= 0:
@@ -706,7 +710,9 @@ class ContactLaw:
                 if b is None:
                     continue
                 s = b.state.pos.dot(st[2]) - st[4] - st[3]
-                if s >= dr:
+                # behind the wall's plane without a contact: the wall has gone (the lifted cylinder, a facet's
+                # edge); holding the pull there pushed every seed that had touched the cylinder outwards
+                if s >= dr or s < -BEHIND_WALL * dr:
                     self.coh_stats['bridges_ruptured'] += 1
                     continue
                 push(st[1], -st[2] * (F0 * max(0.0, 1.0 - max(s, 0.0) / dr)))
