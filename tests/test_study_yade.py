@@ -1,7 +1,8 @@
 """Studies at scale against real YADE (issue 7): a SIGKILLed runner resumes without losing or double-counting
 a run, the Dask runner gives the local runner's results, a study packed into an archive and restored into a fresh
 catalogue (another checkout) is reused, not simulated again, every injected fault is recorded with its reason
-while the rest of the study completes, and yade-batch runs the same table.
+while the rest of the study completes, a drained study starts no new run and resumes them later, and
+yade-batch runs the same table.
 
 The study: 6 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 3 orientations
 per run (a few seconds each), seeds 101-106. One YADE at a time except in the Dask test (2 workers).
@@ -180,6 +181,28 @@ def test_injected_faults_are_recorded_with_reason_and_the_rest_completes(tmp_pat
     table = study_table(res, ["e_rebound_mean"]).splitlines()
     assert [line.split(",")[1] for line in table[1:]].count("done") == 2
     assert all(line.split(",")[2] == "" for line in table[1:] if ",failed," in line)
+
+
+@requires_yade
+def test_a_drained_study_starts_no_new_run_and_resumes_them_once_the_file_is_gone(tmp_path):
+    """The first run touches <study>/DRAIN: it ends and is recorded done, the two runs after it never start
+    ('not run: drained', no YADE log); with the file removed the next invocation runs just those two."""
+    study, cat_path = tmp_path / "study", tmp_path / "cat.sqlite"
+    ok = {"fidelity": "smoke", "n_orientations": 2}
+    runs = [("drain", {"drain_file": str(study / "DRAIN")}, FAULTS / "touch_drain.py"),
+            ("d1", dict(ok, seed=1), ROOT / "yade_scripts" / SCENE),
+            ("d2", dict(ok, seed=2), ROOT / "yade_scripts" / SCENE)]
+    res = run_study(SCENE, runs, study, jobs=1, timeout=180, catalogue=cat_path, validate=False, log=None)
+    assert res["drain"].ok and (study / "DRAIN").exists()
+    for name in ("d1", "d2"):
+        r = res[name]
+        assert not r.ok and r.reason.startswith("not run: drained") and fault_kind(r.reason) == "not_run", r.reason
+        assert not (study / "runs" / name / "result.json").exists()
+    assert "3 runs, 1 done, 2 failed" in summary_text(study, res)
+    (study / "DRAIN").unlink()
+    again = run_study(SCENE, runs, study, jobs=1, timeout=180, catalogue=cat_path, validate=False, log=None)
+    assert all(r.ok for r in again.values()), {n: r.reason for n, r in again.items()}
+    assert again["d1"].result["n_drops"] == 2 and not (study / "DRAIN").exists()   # 'drain' reused, not rerun
 
 
 @requires_yade

@@ -86,14 +86,15 @@ RETRYABLE = ("crash", "timeout", "exit", "no_result", "unreadable", "interrupted
 
 def fault_kind(reason):
     """'crash' | 'timeout' | 'exit' | 'no_result' | 'unreadable' | 'nan' | 'explosion' | 'escaped' |
-    'input' | 'interrupted' | 'worker' | 'scene' (any other reason a scene gives) | '' (no reason)."""
+    'input' | 'interrupted' | 'worker' | 'not_run' (never started: drained, --no-run) | 'scene' (any other
+    reason a scene gives) | '' (no reason)."""
     r = (reason or "").strip().lower()
     if not r:
         return ""
     for prefix, kind in (("crash", "crash"), ("timeout", "timeout"), ("exit status", "exit"),
                          ("no result", "no_result"), ("result: unreadable", "unreadable"), ("nan", "nan"),
                          ("explosion", "explosion"), ("escaped", "escaped"), ("parameter error", "input"),
-                         ("interrupted", "interrupted"), ("worker", "worker")):
+                         ("interrupted", "interrupted"), ("worker", "worker"), ("not run", "not_run")):
         if r.startswith(prefix):
             return kind
     return "scene"

@@ -17,7 +17,10 @@ under the content hash of everything that determines it:
   ``$THREADS``), ``dask`` (``scheduler='tcp://host:8786'`` or a ``client``; each task runs YADE in a
   subprocess on a worker and the client writes the catalogue) or ``batch`` (``yade-batch`` on the study's
   ``batch.table``). Defaults come from ``$SEEDDEM_RUNNER`` / ``$RUNNER`` and ``$SCHEDULER``, so every
-  ``make`` study target takes ``RUNNER=dask SCHEDULER=...``.
+  ``make`` study target takes ``RUNNER=dask SCHEDULER=...``;
+* draining: while a file ``<study_dir>/DRAIN`` exists the local runner starts no new run (the running ones
+  finish and are recorded; the others fail 'not run: drained', fault class ``not_run``, and run on the next
+  invocation once the file is gone). A session that must end soon loses no run half-done.
 
 Every study also gets ``<study_dir>/batch.table``: the same runs as a yade-batch table, and
 ``<study_dir>/study.json``: each run's key, status, reason and attempts.
@@ -37,6 +40,15 @@ from seeddem.runs import checkpoints
 from seeddem.errors import InputError
 from seeddem.io import atomic_write_json, atomic_write_text, rewrite_strings
 from seeddem.runs.runner import RunResult, fault_kind, retryable, run_scene, validate_params
+
+
+DRAIN = "DRAIN"
+
+
+def drained(study_dir, r):
+    """The 'not run' result of a run the study did not start because ``<study_dir>/DRAIN`` exists."""
+    return RunResult(status="failed", reason=f"not run: drained ({Path(study_dir) / DRAIN} exists; remove it "
+                     "and run the study again to resume)", workdir=r.wd, params=r.params)
 
 
 def params_hash(script, params):
@@ -250,6 +262,9 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
             where = f"{jobs} local job(s) x {threads} thread(s)"
         print(f"study {study_dir}: {len(items)} runs, {len(out)} already done, {len(todo)} to run; {where}; "
               f"catalogue {cat.path}", file=log, flush=True)
+        if (study_dir / DRAIN).exists() and todo:
+            print(f"study {study_dir}: {study_dir / DRAIN} exists: no run will start (remove it to run them)",
+                  file=log, flush=True)
 
     stop = threading.Event()
 
@@ -269,6 +284,9 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
                 out[r.name] = rr
         elif todo:
             def one(r):
+                if (study_dir / DRAIN).exists():
+                    prog.event(f"{r.name}: not started ({DRAIN})", start=True)
+                    return r.name, drained(study_dir, r)
                 t = (timeouts or {}).get(r.name, timeout)
                 return r.name, _run_one(cat, owner, runner, client, r, threads, t, retries, prog, wait_poll_s)
 
