@@ -588,3 +588,26 @@ def test_the_predicted_repose_angle_line_says_where_it_comes_from():
     assert _predicted_lift(res, 'quick') == [
         '  No predicted repose angle (repose_angle_ruler_deg): the other rows identify 1 of the 2 baseline '
         'combinations.']
+
+
+def test_a_none_verdict_names_the_experiment_that_would_decide_it():
+    """realcase._next_experiment: the lift parameter no single-seed row measures, the rows the best candidate
+    still misses, the pile's scale below the full cone, and the invisible candidate's separating experiment."""
+    from types import SimpleNamespace as NS
+    from seeddem.gap.realcase import _next_experiment
+    rows = [NS(experiment='drop', point='aluminium', observable='restitution'),
+            NS(experiment='lift', point='cone', observable='repose_angle_ruler_deg')]
+    res = dict(rows=rows, keep=np.array([True, True]), names=['mus_seed_seed', 'e_wall'], best='shape',
+               table=dict(J=np.array([[0.0, 0.1], [5.0, 0.0]])),
+               effects=dict(shape=dict(z=np.array([3.1, 0.2]), detectable=5.0),
+                            wall_friction=dict(z=np.array([1.0, 1.0]), detectable=0.3)))
+    line, = _next_experiment(res, 'quick')
+    assert line.startswith('  Next, to decide it: a test that measures mus_seed_seed on its own')
+    assert 'e_wall' not in line                                   # the drop measures it
+    assert 'shape still misses by more than 2 sigma: drop aluminium restitution (+3.1)' in line
+    assert 'FIDELITY=full_cone' in line and 'at quick is the pile' in line
+    assert 'for wall_friction, invisible on this plan: a second lift condition' in line
+    res['table']['J'][0, 0] = 0.2                                 # now a single-seed row measures it too
+    res['effects']['shape']['z'][0] = 1.0
+    res['effects']['wall_friction']['detectable'] = 2.0
+    assert _next_experiment(res, 'full_cone') == []

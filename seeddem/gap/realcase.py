@@ -17,6 +17,7 @@ import numpy as np
 
 from seeddem.gap import data as gdata
 from seeddem.gap import report
+from seeddem.gap.diagnose import DETECTABLE
 from seeddem.gap.effects import EFFECTS
 from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
 
@@ -56,6 +57,8 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
             lines.append('  Evidence: %s.' % evidence)
         if hold == ['lift']:
             lines += _predicted_lift(res, tier)
+        if res['verdict'].startswith('none of the candidates'):
+            lines += _next_experiment(res, tier)
     lines.append('')
     if effects is not None:
         lines.append('Candidates tested: %s.' % ', '.join(effects))
@@ -99,6 +102,40 @@ def _predicted_lift(res, tier):
         else:
             lines.append('  No predicted repose angle (%s): %s.' % (r.observable, why))
     return lines
+
+
+def _next_experiment(res, tier, z_off=2.0):
+    """What would decide a 'none of the candidates' verdict, from the fit itself: the lift parameters no
+    single-seed test measures, the rows the best candidate still misses by more than ``z_off`` sigma, the
+    pile's scale, and the experiment that would show each candidate invisible here."""
+    rows, acts = res['rows'], np.nan_to_num(res['table']['J'][res['keep']]) != 0     # a failed FD: no evidence
+    lift = np.array([r.experiment == 'lift' for r in rows])
+    out = []
+    if lift.any() and (~lift).any():
+        unmeasured = [n for k, n in enumerate(res['names']) if acts[lift, k].any() and not acts[~lift, k].any()]
+        if unmeasured:
+            out.append('a test that measures %s on its own: only the lift depends on it here, so the lift reads '
+                       'it at its start value (for seed-seed friction and restitution: a sliding angle on a plate '
+                       'of glued seeds, a drop onto a seed bed; every single-seed test here has a wall)'
+                       % ', '.join(unmeasured))
+    best = res['best']
+    if best:
+        z = res['effects'][best]['z']
+        off = ['%s %s %s (%+.1f)' % (r.experiment, r.point, r.observable, zz)
+               for r, zz in zip(rows, z) if np.isfinite(zz) and abs(zz) > z_off]
+        if off:
+            out.append('an effect outside the library, or a second look at the measurement, for the rows %s still '
+                       'misses by more than %g sigma: %s' % (best, z_off, '; '.join(off)))
+    if lift.any() and tier != 'full_cone':
+        out.append('the lift at paper 1\'s scale (`make lift FIDELITY=full_cone`, ~7 000 seeds) or the %s '
+                   'tier\'s offset from it (`make tier-offsets`): part of a repose gap at %s is the pile\'s size'
+                   % (tier, tier))
+    invisible = [e for e, E in res['effects'].items() if E['detectable'] < DETECTABLE]
+    if invisible:
+        hint = report.separating_hint(invisible, rows).replace('To separate them: ', '').rstrip('.')
+        out.append('for %s, invisible on this plan: %s' % (', '.join(invisible),
+                                                          hint or 'no experiment of the library shows it'))
+    return ['  Next, to decide it: ' + '; '.join(out) + '.'] if out else []
 
 
 def archive_report(out, dest):
