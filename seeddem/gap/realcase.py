@@ -38,7 +38,7 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
     name, rows, doc = gdata.load(gdata.PHYSICAL)
     sim = Simulator(cache, jobs=jobs, log=log, tier=tier, offline=offline)
     t0 = time.time()
-    lines = []
+    lines, last_next = [], None
     for title, hold in SPLITS:
         sub = out / ('physical' + ('-holdout-' + '-'.join(hold) if hold else ''))
         res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json',
@@ -58,7 +58,9 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         if hold == ['lift']:
             lines += _predicted_lift(res, tier)
         if res['verdict'].startswith('none of the candidates'):
-            lines += _next_experiment(res, tier)
+            nxt = _next_experiment(res, tier)
+            lines += ['  Next, to decide it: as above.'] if nxt and nxt == last_next else nxt
+            last_next = nxt
     lines.append('')
     if effects is not None:
         lines.append('Candidates tested: %s.' % ', '.join(effects))
