@@ -285,7 +285,7 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
         elif todo:
             def one(r):
                 if (study_dir / DRAIN).exists():
-                    prog.event(f"{r.name}: not started ({DRAIN})", start=True)
+                    prog.event(f"{r.name}: not started ({DRAIN})", ok=False, start=True)
                     return r.name, drained(study_dir, r)
                 t = (timeouts or {}).get(r.name, timeout)
                 return r.name, _run_one(cat, owner, runner, client, r, threads, t, retries, prog, wait_poll_s)
