@@ -7,6 +7,7 @@ yade-batch runs the same table.
 The study: 6 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 3 orientations
 per run (a few seconds each), seeds 101-106. One YADE at a time except in the Dask test (2 workers).
 """
+import io
 import json
 import os
 import signal
@@ -192,8 +193,11 @@ def test_a_drained_study_starts_no_new_run_and_resumes_them_once_the_file_is_gon
     runs = [("drain", {"drain_file": str(study / "DRAIN")}, FAULTS / "touch_drain.py"),
             ("d1", dict(ok, seed=1), ROOT / "yade_scripts" / SCENE),
             ("d2", dict(ok, seed=2), ROOT / "yade_scripts" / SCENE)]
-    res = run_study(SCENE, runs, study, jobs=1, timeout=180, catalogue=cat_path, validate=False, log=None)
+    log = io.StringIO()
+    res = run_study(SCENE, runs, study, jobs=1, timeout=180, catalogue=cat_path, validate=False, log=log)
     assert res["drain"].ok and (study / "DRAIN").exists()
+    bars = [line for line in log.getvalue().splitlines() if "not started (DRAIN)" in line]
+    assert len(bars) == 2 and "1/3 done, 2 failed, 0 running" in bars[-1], bars
     for name in ("d1", "d2"):
         r = res[name]
         assert not r.ok and r.reason.startswith("not run: drained") and fault_kind(r.reason) == "not_run", r.reason
