@@ -526,6 +526,8 @@ def test_the_real_case_reports_prediction_evidence_and_failures(tmp_path, monkey
     assert '1 model-side run(s) failed or missing' in text
     assert lines[0].startswith('**Provisional: 1 model-side run(s) failed or missing')
     assert 'nan' not in text
+    # each split's report linked relative to the summary, so the links hold where make gap-archive copies it
+    assert 'Report: [physical-holdout-lift/report.md](physical-holdout-lift/report.md)' in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ['physical', 'physical-holdout-incline-drop',
                                                            'physical-holdout-lift']
 

@@ -7,6 +7,7 @@
 Model ``per_material``; the model side is cached in results/gap/_runs (shared with the validation suite), at
 a tier of the diagnosis (effects.TIERS: the lift's pile, 150 seeds at smoke, 1000 at quick).
 """
+import os
 import shutil
 import sys
 import time
@@ -44,6 +45,7 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json',
                                effects)
         H = res['heldout']
+        link = os.path.relpath(path, out)     # relative to summary.md: the links hold in archive/gap-<tier>/report
         rk = res['ranking'][:2]
         evidence = '; '.join('%s %s at %s = %.3g: delta chi2 %.1f (p %.2g), visible %.1f sigma' % (
             ('best' if k == 0 else 'runner-up'), e, EFFECTS[e].param, res['effects'][e]['level'],
@@ -52,7 +54,7 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         lines.append('- **%s**: %s; held-out gap %s -> %s with `%s` (shrink %s); baseline chi2 %.1f on %d dof. '
                      'Report: [%s](%s)' % (title, res['verdict'], report.fmt(H['gap_before']),
                                             report.fmt(H['gap_after']), res['best'], report.pct(H['shrink']),
-                                            res['base']['chi2'], res['base']['dof'], path, path))
+                                            res['base']['chi2'], res['base']['dof'], link, link))
         if evidence:
             lines.append('  Evidence: %s.' % evidence)
         if hold == ['lift']:
