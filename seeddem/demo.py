@@ -14,6 +14,7 @@ The default is fast (about 6 minutes on this 2-core machine; it says so first):
 """
 import argparse
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -239,12 +240,19 @@ def section_gap(out, jobs, live=False):
         lines += [f"From `{_rel(best, PROJECT_ROOT)}` (a record of the code version named in it; "
                   f"`make restore FROM={_rel(best.parent.parent, PROJECT_ROOT)}` then `make gap DATA=physical "
                   f"TIER=...` rebuilds it without simulating):", ""]
-        lines += ["##" + l if l.startswith("#") else l for l in best.read_text().splitlines()]
+        lines += ["##" + l if l.startswith("#") else l for l in _relink(best.read_text(), best.parent, out)]
     else:
         lines += ["No real-data gap report is archived yet. `make gap DATA=physical TIER=quick` makes one "
                   "(about 40 quick lifts, about 10 CPU-hours: 5-7 hours at JOBS=2, resumable); `make demo FULL=1` runs the smoke "
                   "one here (about an hour)."]
     return lines
+
+
+def _relink(md, src_dir, out):
+    """The lines of ``md`` (written in ``src_dir``) with its relative links made relative to ``out``, where
+    the demo's report quotes it."""
+    base = Path(os.path.relpath(src_dir, out)).as_posix()
+    return re.sub(r"\]\((?![a-z]+:|/|#)([^)]+)\)", lambda m: f"]({base}/{m.group(1)})", md).splitlines()
 
 
 FAST_EXPECTED_S = 360      # the fast demo on a 2-core machine: 473 s on a fresh clone beside 2-3 YADE jobs (README)

@@ -69,3 +69,16 @@ def test_the_fast_demo_runs_end_to_end_and_its_page_renders(tmp_path, capsys):
     assert m and m.group(1) == m.group(2) and int(m.group(2)) >= 5, m and m.group(0)
     assert "missing picture" not in dom
     print(f"fast demo: {wall:.0f} s; screenshot {shot}")
+
+
+def test_the_quoted_gap_summary_keeps_its_links(tmp_path):
+    """The archived summary links its reports relative to itself; quoted in the demo's report they are
+    relative to the demo's directory (absolute, web and in-page links untouched)."""
+    src, out = tmp_path / "archive" / "gap-quick" / "report", tmp_path / "results" / "demo"
+    (src / "physical").mkdir(parents=True)
+    (src / "physical" / "report.md").write_text("# split\n")
+    md = "Report: [physical/report.md](physical/report.md); [w](https://example.org) [a](/abs) [h](#top)"
+    line, = demo._relink(md, src, out)
+    target = line.split("](")[1].split(")")[0]
+    assert (out / target).resolve() == (src / "physical" / "report.md").resolve()
+    assert "[w](https://example.org) [a](/abs) [h](#top)" in line
