@@ -34,7 +34,7 @@ help:
 	@echo "make restore FROM=archive/name - enter archived runs into the catalogue (where this checkout gives the same key)"
 	@echo "make archive-export FROM=archive/name STUDY=dir TO=runs.csv [DESIGN=f.toml] - an archived study as a run table"
 	@echo "make bench-runner - local runner scaling: 8 smoke runs with 1 and with 2 jobs (results/bench_runner/)"
-	@echo "make profile-checkpoint STATE=.../checkpoint/state-N.bin.gz [NSTEPS=100 BENCH_THREADS=1,2] - steps/s and engine shares of a long run at its checkpoint"
+	@echo "make profile-checkpoint STATE=.../checkpoint/state-N.bin.gz [NSTEPS=100 BENCH_THREADS=1,2 VERLET=0.5] - steps/s and engine shares of a long run at its checkpoint"
 
 setup:
 	@./scripts/setup.sh
@@ -189,12 +189,13 @@ metering-geometry: setup
 #   make gap-synth TRUTH=truth.toml OUT=data.json                      (truth format: docs/guides/gap.md, designs/gap/truth)
 #   make gap-validate [TRUTH_DIR=designs/gap/truth]                    -> results/gap-validate/summary.md
 #   every gap target: CACHE=dir (the run cache), EFFECTS=a,b (candidate effects; default the whole library),
-#   TIER=smoke|quick (the model side's lift: 150 or 1000 seeds; validate: the truth files' tier)
-GAP_CACHE = $(if $(CACHE),--cache $(CACHE)) $(if $(TIER),--tier $(TIER))
+#   TIER=smoke|quick (the model side's lift: 150 or 1000 seeds; validate: the truth files' tier),
+#   PLAN=1 (simulate nothing: the runs the target needs, those the cache holds, the CPU-h of the rest)
+GAP_OPTS = $(if $(CACHE),--cache $(CACHE)) $(if $(TIER),--tier $(TIER)) $(if $(PLAN),--plan)
 GAP_EFFECTS = $(if $(EFFECTS),--effects $(EFFECTS))
 gap: setup
 	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) $(if $(filter physical,$(DATA)),real $(if $(OFFLINE),--offline),diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT))) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_OPTS) $(if $(filter physical,$(DATA)),real $(if $(OFFLINE),--offline),diagnose $(DATA) $(if $(MODEL),--model $(MODEL)) $(if $(HOLDOUT),--holdout $(HOLDOUT))) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
 
 # the real case's model side (the run cache) and its reports into archive/gap-<tier>/ (make demo quotes
 # report/summary.md; make restore FROM=archive/gap-<tier> then make gap DATA=physical TIER=<tier> rebuilds them)
@@ -204,10 +205,10 @@ gap-archive: setup
 
 gap-synth: setup
 	@test -n "$(TRUTH)" -a -n "$(OUT)" || { echo "usage: make gap-synth TRUTH=truth.toml OUT=data.json"; exit 2; }
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) synth $(TRUTH) $(OUT)
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_OPTS) synth $(TRUTH) $(OUT)
 
 gap-validate: setup
-	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_CACHE) validate $(if $(TRUTH_DIR),--truth-dir $(TRUTH_DIR)) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
+	$(PY) -m seeddem.gap.cli --jobs $(JOBS) $(GAP_OPTS) validate $(if $(TRUTH_DIR),--truth-dir $(TRUTH_DIR)) $(if $(OUT),--out $(OUT)) $(GAP_EFFECTS)
 
 demo: setup
 	$(PY) -m seeddem.demo --out results/demo $(if $(FULL),--full)
@@ -249,7 +250,7 @@ check-input: setup
 # steps/s and engine shares of a saved scene (a long run's checkpoint) at 1 and 2 threads, without the hours before it
 profile-checkpoint: setup
 	@test -n "$(STATE)" || { echo "usage: make profile-checkpoint STATE=results/.../checkpoint/state-000002.bin.gz [NSTEPS=100 BENCH_THREADS=1,2]"; exit 2; }
-	@for j in $(subst $(comma), ,$(BENCH_THREADS)); do echo "threads $$j:"; STATE=$(abspath $(STATE)) NSTEPS=$(or $(NSTEPS),100) \
+	@for j in $(subst $(comma), ,$(BENCH_THREADS)); do echo "threads $$j:"; STATE=$(abspath $(STATE)) NSTEPS=$(or $(NSTEPS),100) $(if $(VERLET),VERLET=$(VERLET)) \
 	  $${SEEDDEM_YADE:-yade} -j$$j -n -x yade_scripts/profile_checkpoint.py 2>&1 | grep PROFILE; done
 
 bench-runner: setup

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from seeddem.gap import diagnose as D
+from seeddem.gap import cli as gap_cli
 from seeddem.gap import designs, report, simulate, synth
 from seeddem.gap.data import parse
 from seeddem.gap.simulate import model_table
@@ -613,3 +614,12 @@ def test_a_none_verdict_names_the_experiment_that_would_decide_it():
     res['effects']['shape']['z'][0] = 1.0
     res['effects']['wall_friction']['detectable'] = 2.0
     assert _next_experiment(res, 'full_cone') == []
+
+
+def test_a_levels_table_with_missing_runs_says_it_is_provisional():
+    T = synth.load_truth(Path(__file__).resolve().parents[1] / 'designs/gap/truth_quick/quick_null.toml')
+    R = {'shape': dict(detectable=True, low=1, lam_low=30.0, high=1, lam_high=30.0, lam_max=30.0, hint='')}
+    assert 'Provisional' not in gap_cli.levels_text(T, 'p.toml', R, {})
+    text = gap_cli.levels_text(T, 'p.toml', R, {'lift-a': 'not run: drained (x)', 'lift-b': 'not run: drained (x)'})
+    assert '**Provisional: 2 model-side run(s) failed or missing (2 x not run: drained (x))' in text
+    assert '| shape | roundness 0-2 | 1 (30.0) |' in text

@@ -25,6 +25,15 @@ def _truth(name, effects, seed):
             'noise': {'sliding_angle_deg': 0.5, 'restitution': 0.015}}
 
 
+def _plan(tdir, cache):
+    """`make gap-validate ... PLAN=1`: the runs it would simulate, {experiment: count}."""
+    p = subprocess.run(['make', '-s', 'gap-validate', 'TRUTH_DIR=%s' % tdir, 'CACHE=%s' % cache, 'PLAN=1',
+                        'EFFECTS=%s' % ','.join(EFFECTS)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    line = next(x for x in p.stdout.splitlines() if x.startswith('To simulate: '))
+    return {e: int(n) for n, e in (w.split() for w in line[len('To simulate: '):].split(';')[0].split(', '))}
+
+
 @requires_yade
 @pytest.mark.slow          # minutes of real YADE: make test-yade-quick leaves it out
 def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
@@ -39,6 +48,13 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     loaded = synth.load_truth(truth)                                    # the same truth as _truth() gives
     assert {k: loaded[k] for k in ('baseline', 'replicates', 'noise', 'seed')} == \
         {k: T[k] for k in ('baseline', 'replicates', 'noise', 'seed')}
+    tdir = tmp_path / 'truths'          # both cases as truth files, for `make gap-validate` at the end
+    tdir.mkdir()
+    (tdir / 'ci_null.toml').write_text(truth.read_text())
+    shape = truth.read_text().replace('ci_null', 'ci_shape').replace('seed = 21', 'seed = 22')
+    (tdir / 'ci_shape.toml').write_text(shape + '[effects]\nshape = 1\n')
+    planned = _plan(tdir, cache)        # before any run: every run the suite will need, by experiment
+    assert planned['incline'] > 0 and planned['drop'] > 0, planned
     assert cli.main(['--cache', str(cache), '--jobs', '2', 'synth', str(truth), str(tmp_path / 'ci_null.json')]) == 0
     assert cli.main(['--cache', str(cache), '--jobs', '2', 'diagnose', str(tmp_path / 'ci_null.json'),
                      '--model', 'tied',
@@ -64,13 +80,14 @@ def test_gap_diagnosis_on_yade_null_and_shape(tmp_path):
     assert sh['ranking'][0] == 'shape', (sh['verdict'], sh['ranking'])
     assert sh['effects']['shape']['dchi2'] > max(sh['effects'][e]['dchi2'] for e in EFFECTS if e != 'shape')
     assert sh['heldout']['gap_after'] < 0.5 * sh['heldout']['gap_before'], sh['heldout']
+    # the plan named exactly the runs simulated since: the cache holds those and no other, none is left
+    ran = {}
+    for d in (cache / 'runs').iterdir():
+        ran[d.name.split('-')[0]] = ran.get(d.name.split('-')[0], 0) + 1
+    assert ran == planned, (ran, planned)
+    assert set(_plan(tdir, cache).values()) == {0}
     # `make gap-validate` on both cases, as truth files, through the same run cache: the synthetic data and
     # the model-side runs are those above, so it must simulate nothing and reach the same verdicts
-    tdir = tmp_path / 'truths'
-    tdir.mkdir()
-    (tdir / 'ci_null.toml').write_text(truth.read_text())
-    shape = truth.read_text().replace('ci_null', 'ci_shape').replace('seed = 21', 'seed = 22')
-    (tdir / 'ci_shape.toml').write_text(shape + '[effects]\nshape = 1\n')
     v = subprocess.run(['make', '-s', 'gap-validate', 'TRUTH_DIR=%s' % tdir, 'OUT=%s' % (tmp_path / 'validate'),
                         'CACHE=%s' % cache, 'EFFECTS=%s' % ','.join(EFFECTS), 'JOBS=1'], cwd=ROOT,
                        capture_output=True, text=True, timeout=900)

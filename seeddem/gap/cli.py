@@ -6,6 +6,7 @@
     python -m seeddem.gap.cli levels TRUTH.toml [--out levels.md]   # the detectability rule's truth levels
     python -m seeddem.gap.cli [--tier quick] real [--out DIR] [--offline]   # the real case: physical data, 3 splits
     python -m seeddem.gap.cli physical-data        # rewrite the embedded physical data from paperdata
+    python -m seeddem.gap.cli --plan [--tier quick] validate|real|...   # the runs and CPU-h first, nothing run
 
 Bad input: one line naming the field on stderr, exit status 2.
 """
@@ -23,12 +24,13 @@ from seeddem.errors import InputError
 from seeddem.io import atomic_write_json, atomic_write_text, git_commit
 from seeddem.gap import data as gdata
 from seeddem.gap import diagnose as D
-from seeddem.gap import detect, report, synth
+from seeddem.gap import detect, plan, report, synth
 from seeddem.gap.effects import EFFECTS, MODELS, TIERS
-from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
+from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, failure_summary, model_requests
 
 
-def cmd_diagnose(a):
+def diagnose_inputs(a):
+    """(name, rows, model, holdout experiments) of the diagnose command, checked."""
     name, rows, doc = gdata.load(a.data)
     model = a.model or doc.get('model_hint') or 'tied'
     if model not in MODELS:
@@ -37,6 +39,11 @@ def cmd_diagnose(a):
     for h in hold:
         if h not in {r.experiment for r in rows}:
             raise InputError('--holdout', 'no experiment %r in the data' % h)
+    return name, rows, model, hold
+
+
+def cmd_diagnose(a):
+    name, rows, model, hold = diagnose_inputs(a)
     out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else '')
                                               + ('' if a.tier in (None, 'smoke') else '-' + a.tier))))
     sim = Simulator(a.cache, jobs=a.jobs, tier=a.tier or 'smoke')
@@ -48,7 +55,7 @@ def cmd_diagnose(a):
 
 def cmd_synth(a):
     T = synth.load_truth(a.truth)
-    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs))
+    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier)))
     atomic_write_json(a.out, doc)
     print('wrote %s (%s)' % (a.out, T['name']))
     return 0
@@ -71,13 +78,17 @@ def chosen_effects(text):
     return effs
 
 
-def cmd_validate(a):
-    paths = sorted(glob.glob(str(Path(a.truth_dir) / '*.toml')))
+def suite_truths(truth_dir):
+    paths = sorted(glob.glob(str(Path(truth_dir) / '*.toml')))
     if not paths:
-        raise InputError('--truth-dir', 'no *.toml truth files in %s' % a.truth_dir)
+        raise InputError('--truth-dir', 'no *.toml truth files in %s' % truth_dir)
+    return [synth.load_truth(p) for p in paths]
+
+
+def cmd_validate(a):
     out = Path(a.out)
     effs = chosen_effects(a.effects)
-    truths = [synth.load_truth(p) for p in paths]
+    truths = suite_truths(a.truth_dir)
     tier = suite_tier(truths, a.tier)
     sim = Simulator(a.cache, jobs=a.jobs, tier=tier)
     t0 = time.time()
@@ -272,25 +283,33 @@ def cmd_levels(a):
     """The detectability rule's truth levels on a measurement plan (a truth file; its effects are ignored)."""
     T = synth.load_truth(a.plan)
     sim = Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier))
-    R = detect.rule_table(T, sim)
+    text = levels_text(T, a.plan, detect.rule_table(T, sim), sim.failures)
+    if a.out:
+        atomic_write_text(a.out, text)
+    print(text)
+    return 0
+
+
+def levels_text(T, plan_path, R, failures):
+    """The levels table in markdown; failures: {run: reason} of the model side (a drained or failed run),
+    named at the top: every lambda is then computed without them."""
     L = ['# Detectability rule: truth levels on design `%s`%s' % (
-            T['design'], ' (%s)' % ', '.join(T['experiments']) if T.get('experiments') else ''), '',
-         'Measurement plan: `%s` (replicates %s). lambda: compensated non-centrality from the model side '
-         '(seeddem/gap/detect.py); low = the smallest level with lambda >= %g, high = the smallest with lambda '
-         '>= %g or the range maximum.' % (a.plan, T.get('replicates', {}), detect.LAMBDA_DETECT,
-                                           detect.LAMBDA_HIGH), '',
-         '| effect | range | low (lambda) | high (lambda) | lambda max | note |', '|---|---|---|---|---|---|']
+            T['design'], ' (%s)' % ', '.join(T['experiments']) if T.get('experiments') else ''), '']
+    if failures:
+        L += ['**Provisional: %d model-side run(s) failed or missing (%s); every lambda below is computed without '
+              'them.**' % (len(failures), failure_summary(failures)), '']
+    L += ['Measurement plan: `%s` (replicates %s). lambda: compensated non-centrality from the model side '
+          '(seeddem/gap/detect.py); low = the smallest level with lambda >= %g, high = the smallest with lambda '
+          '>= %g or the range maximum.' % (plan_path, T.get('replicates', {}), detect.LAMBDA_DETECT,
+                                            detect.LAMBDA_HIGH), '',
+          '| effect | range | low (lambda) | high (lambda) | lambda max | note |', '|---|---|---|---|---|---|']
     for e, r in R.items():
         ef = EFFECTS[e]
         L.append('| %s | %s 0-%g | %s | %s | %.1f | %s |' % (
             e, ef.param, ef.hi, '%g (%.1f)' % (r['low'], r['lam_low']) if r['detectable'] else '—',
             '%g (%.1f)' % (r['high'], r['lam_high']) if r['detectable'] else '—', r['lam_max'],
             r['hint'] if not r['detectable'] else ''))
-    text = '\n'.join(L) + '\n'
-    if a.out:
-        atomic_write_text(a.out, text)
-    print(text)
-    return 0
+    return '\n'.join(L) + '\n'
 
 
 def cmd_real(a):
@@ -307,6 +326,36 @@ def cmd_real(a):
     return 0
 
 
+def command_requests(a):
+    """(tier, every run the command will ask for): the truth side and the model side, nothing simulated."""
+    effs = chosen_effects(getattr(a, 'effects', None))
+    if a.cmd in ('diagnose', 'real'):
+        tier = a.tier or 'smoke'
+        if a.cmd == 'diagnose':
+            _, rows, model, _ = diagnose_inputs(a)
+        else:
+            _, rows, _ = gdata.load(gdata.PHYSICAL)
+            model = 'per_material'
+        return tier, model_requests(rows, model, tier, effs)[0]
+    truths = (suite_truths(a.truth_dir) if a.cmd == 'validate' else
+              [synth.load_truth(a.truth if a.cmd == 'synth' else a.plan)])
+    tier = suite_tier(truths, a.tier)
+    reqs = []
+    for T in truths:
+        if a.cmd != 'levels':
+            reqs += synth.truth_requests(T)[1]
+        if a.cmd != 'synth':      # the case's diagnosis and the detectability rule: the same design rows
+            reqs += model_requests(detect.design_rows(T), T['model'], tier, effs)[0]
+    return tier, reqs
+
+
+def cmd_plan(a):
+    tier, reqs = command_requests(a)
+    print('# Plan of `gap %s` at tier %s (cache %s): nothing simulated\n' % (a.cmd, tier, a.cache))
+    print('\n'.join(plan.summary(plan.costs(reqs, a.cache), a.jobs)))
+    return 0
+
+
 def cmd_physical(a):
     from seeddem.gap import physical
     p = physical.write()
@@ -318,6 +367,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog='seeddem.gap.cli', description='sim-to-real gap diagnosis')
     ap.add_argument('--cache', default=str(DEFAULT_CACHE), help='shared run cache (run_study directory)')
     ap.add_argument('--jobs', type=int, default=1)
+    ap.add_argument('--plan', dest='plan_only', action='store_true',
+                    help='simulate nothing: the runs the command needs, those the cache holds, the CPU time of the rest')
     ap.add_argument('--tier', choices=list(TIERS), help="the model side's tier (default smoke; validate and "
                                                          "levels: the truth files')")
     sub = ap.add_subparsers(dest='cmd', required=True)
@@ -345,6 +396,8 @@ def main(argv=None):
     sub.add_parser('physical-data')
     a = ap.parse_args(argv)
     try:
+        if a.plan_only and a.cmd != 'physical-data':
+            return cmd_plan(a)
         return {'diagnose': cmd_diagnose, 'synth': cmd_synth, 'validate': cmd_validate, 'levels': cmd_levels,
                 'real': cmd_real, 'physical-data': cmd_physical}[a.cmd](a)
     except InputError as e:

@@ -11,7 +11,6 @@ import os
 import shutil
 import sys
 import time
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ from seeddem.gap import data as gdata
 from seeddem.gap import report
 from seeddem.gap.diagnose import DETECTABLE
 from seeddem.gap.effects import EFFECTS
-from seeddem.gap.simulate import DEFAULT_CACHE, Simulator
+from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, failure_summary
 
 SPLITS = (('single-seed tests -> repose angle', ['lift']),
           ('repose angle -> single-seed tests', ['incline', 'drop']),
@@ -72,9 +71,8 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
         lines.insert(0, '**Provisional: %d model-side run(s) failed or missing (named at the end); every verdict '
                         'below is fitted without them.**' % len(sim.failures))
         lines.insert(1, '')
-        why = Counter(str(v).split('\n')[0][:80] for v in sim.failures.values())
         lines.append('%d model-side run(s) failed or missing, left out of every fit: %s.' % (
-            len(sim.failures), '; '.join('%d x %s' % (n, w) for w, n in why.most_common())))
+            len(sim.failures), failure_summary(sim.failures)))
     return lines
 
 

@@ -21,6 +21,7 @@ returned (``J_sd``) for the total sigma.
 import hashlib
 import json
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,25 @@ def setting_key(exp, P):
                             if k not in ('seed', 'output')}, sort_keys=True)
 
 
+def read_cache(cache_dir):
+    """{run name: (experiment, params, result)} of every run in a run cache with a readable result."""
+    out = {}
+    for f in sorted((Path(cache_dir) / 'runs').glob('*/params.json')):
+        try:
+            P = json.loads(f.read_text())
+            d = json.loads((f.parent / 'result.json').read_text())
+        except (OSError, ValueError):
+            continue
+        out[f.parent.name] = (f.parent.name.split('-')[0], P, d)
+    return out
+
+
+def failure_summary(failures):
+    """'n x reason; ...' of {run: reason}, most frequent first (each reason's first line)."""
+    why = Counter(str(v).split('\n')[0][:80] for v in failures.values())
+    return '; '.join('%d x %s' % (n, w) for w, n in why.most_common())
+
+
 class Simulator:
     """Runs scene settings through run_study and reads the observables. ``calls`` counts the runs asked,
     ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time. ``tier``: the
@@ -103,16 +123,10 @@ class Simulator:
         """Every finished model-side run of the cache, by setting (read once; re-read after new runs)."""
         if self._index is None:
             self._index = {}
-            for f in sorted((self.cache_dir / 'runs').glob('*/params.json')):
-                try:
-                    P = json.loads(f.read_text())
-                    d = json.loads((f.parent / 'result.json').read_text())
-                except (OSError, ValueError):
-                    continue
+            for name, (exp, P, d) in read_cache(self.cache_dir).items():
                 seed = P.get('seed')
                 if d.get('status') != 'done' or not isinstance(seed, int) or seed >= TRUTH_SEED_BASE:
                     continue
-                exp = f.parent.name.split('-')[0]
                 P = {k: v for k, v in P.items() if k != 'output'}
                 self._index.setdefault(setting_key(exp, P), (P, {}))[1][seed] = d
         return self._index
@@ -185,6 +199,38 @@ def point_groups(rows):
     return g
 
 
+def model_requests(rows, model, tier='smoke', effects=None):
+    """The model side's runs for these data rows, before any is simulated (they depend on the rows' points,
+    not on their values). Returns (requests [(experiment, params)], plan {(experiment, point): {'c': ids,
+    'fd': {theta: ids}, 'eff': {(effect, level): ids}}} of request indices, thetas)."""
+    thetas = thetas_for(model, rows)
+    effects = list(EFFECTS) if effects is None else list(effects)
+    reqs = []
+
+    def add(exp, cond, theta, effect, R):
+        ids = []
+        for r in range(R):
+            ids.append(len(reqs))
+            reqs.append((exp, scene_params(exp, cond, theta, thetas, model, effect=effect, seed=1 + r, tier=tier)))
+        return ids
+
+    plan = {}
+    for (exp, pt), (cond, obs) in point_groups(rows).items():
+        scene = EXPERIMENTS[exp]['scene']
+        R0, Rfd, Rp = REPLICATES[scene]
+        plan[(exp, pt)] = {'c': add(exp, cond, {}, None, R0), 'fd': {}, 'eff': {}}
+        for t in thetas:
+            if t.acts(scene, cond, tier):
+                plan[(exp, pt)]['fd'][t.name] = add(exp, cond, {t.name: t.start + t.step_for(scene)}, None, Rfd)
+        for e in effects:
+            if e == 'wall_friction' and scene in SINGLE_SCENES and \
+                    any('mus_seed_wall' in t.sets and t.acts(scene, cond, tier) for t in thetas):
+                continue       # one seed on a plate: dmu_wall is exactly a shift of a baseline parameter
+            for lv in EFFECTS[e].probes_for(scene):
+                plan[(exp, pt)]['eff'][(e, lv)] = add(exp, cond, {}, (e, lv), Rp)
+    return reqs, plan, thetas
+
+
 def model_table(rows, model, sim, effects=None):
     """Simulate the model-side design for these data rows. Returns a dict of numpy arrays, one entry per
     row (same order as rows):
@@ -195,35 +241,10 @@ def model_table(rows, model, sim, effects=None):
       effects: {name: {'levels': [...], 'delta': (n, L) signature at each level (NaN: unknown, its probe
       failed), 'R': replicates}}, lift_row (n,) True where the row's scene has no common random numbers
       (the lift), thetas, theta0, n_runs."""
-    thetas = thetas_for(model, rows)
     tier = getattr(sim, 'tier', 'smoke')
     effects = list(EFFECTS) if effects is None else list(effects)
     groups = point_groups(rows)
-    reqs, index = [], []          # index: (key, slot) -> request indices
-
-    def add(tag, exp, cond, theta, effect, R):
-        ids = []
-        for r in range(R):
-            P = scene_params(exp, cond, theta, thetas, model, effect=effect, seed=1 + r, tier=tier)
-            ids.append(len(reqs))
-            reqs.append((exp, P))
-        index.append((tag, ids))
-        return ids
-
-    plan = {}
-    for (exp, pt), (cond, obs) in groups.items():
-        scene = EXPERIMENTS[exp]['scene']
-        R0, Rfd, Rp = REPLICATES[scene]
-        plan[(exp, pt)] = {'c': add(None, exp, cond, {}, None, R0), 'fd': {}, 'eff': {}}
-        for t in thetas:
-            if t.acts(scene, cond, tier):
-                plan[(exp, pt)]['fd'][t.name] = add(None, exp, cond, {t.name: t.start + t.step_for(scene)}, None, Rfd)
-        for e in effects:
-            if e == 'wall_friction' and scene in SINGLE_SCENES and \
-                    any('mus_seed_wall' in t.sets and t.acts(scene, cond, tier) for t in thetas):
-                continue       # one seed on a plate: dmu_wall is exactly a shift of a baseline parameter
-            for lv in EFFECTS[e].probes_for(scene):
-                plan[(exp, pt)]['eff'][(e, lv)] = add(None, exp, cond, {}, (e, lv), Rp)
+    reqs, plan, thetas = model_requests(rows, model, tier, effects)
     res = sim.run(reqs)
     # the lift: every cached model-side fill of a setting counts, not only the seeds asked
     cached = getattr(sim, 'replicates', None)

@@ -85,8 +85,9 @@ def load_truth(path):
     return T
 
 
-def synthesize(T, sim, log=sys.stderr):
-    """Run the truth and return the observation document."""
+def truth_requests(T):
+    """The truth runs of a truth file, before any is simulated: (design {experiment: block}, requests
+    [(experiment, params)], where [(experiment, point id)] per request)."""
     design = DESIGNS[T['design']]
     if T.get('experiments'):              # only some of the design's experiments were "measured"
         bad = [e for e in T['experiments'] if e not in design]
@@ -105,7 +106,6 @@ def synthesize(T, sim, log=sys.stderr):
     reps = dict(DEFAULT_REPLICATES)
     reps.update(T.get('replicates', {}))
     effs = [(e, float(v)) for e, v in T.get('effects', {}).items()]
-    rng = np.random.default_rng(seed)
     reqs, where = [], []
     for exp, block in design.items():
         for pt in block['points']:
@@ -118,6 +118,13 @@ def synthesize(T, sim, log=sys.stderr):
                                  tier=T.get('tier', 'smoke'))
                 reqs.append((exp, P))
                 where.append((exp, pt['id']))
+    return design, reqs, where
+
+
+def synthesize(T, sim, log=sys.stderr):
+    """Run the truth and return the observation document."""
+    design, reqs, where = truth_requests(T)
+    rng = np.random.default_rng(int(T.get('seed', 1)))
     res = sim.run(reqs)
     noise = T.get('noise', {})
     stated = T.get('stated_sd', {})
@@ -182,7 +189,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     try:
         T = load_truth(a.truth)
-        doc = synthesize(T, Simulator(a.cache, jobs=a.jobs))
+        doc = synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=T['tier']))
     except InputError as e:
         print(e, file=sys.stderr)
         return 2
