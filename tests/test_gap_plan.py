@@ -117,3 +117,31 @@ def test_levels_plans_only_when_asked(tmp_path, capsys, monkeypatch):
     assert cli.main(['--cache', str(tmp_path), '--plan', 'levels', truth]) == 0 and called == [truth]
     assert '40 lift' in capsys.readouterr().out          # the model side only: 8 + 2 x 4 + 6 x 4 fills
 
+
+
+def test_the_plan_counts_a_run_the_catalogue_holds_from_another_study_as_done(tmp_path, monkeypatch):
+    """After `make restore` the done runs sit in the catalogue, not in the gap cache: the plan copies them in
+    (simulate.adopt_done, as run_study would) and counts them done instead of costing them."""
+    from seeddem.gap.effects import MODELS
+    from seeddem.io import atomic_write_json
+    from seeddem.runs import catalogue as C
+    from seeddem.runs import study
+    monkeypatch.setenv('SEEDDEM_CATALOGUE', str(tmp_path / 'cat.sqlite'))
+    th = MODELS['tied']['thetas'](['steel'])
+    P = scene_params('drop', {'wall_material': 'steel', 'drop_height': 0.5}, {}, th, 'tied')
+    name = _run_name('drop', P)
+    r = study.prepare_runs('single_drop.py', [(name, P)], tmp_path / 'elsewhere')[0]
+    cat = C.Catalogue()
+    cat.register(str((tmp_path / 'elsewhere').resolve()), name, r.key, r.script, r.full, r.comp, r.wd)
+    cat.claim(r.key, C.this_owner(), 'local')
+    atomic_write_json(r.wd / 'params.json', r.full)                  # as the runner leaves a run
+    atomic_write_json(r.wd / 'result.json', {'status': 'done', 'e_rebound_mean': 0.4, 'cpu_time_s': 19.0})
+    cat.finish(r.key, C.this_owner(), 'done', '', '', 19.0, r.wd)
+
+    cache = tmp_path / 'cache'
+    assert plan.costs([('drop', P)], cache)[0]['done'] == 0          # the cache alone does not know it
+    from seeddem.gap.simulate import adopt_done
+    assert adopt_done([('drop', P)], cache) == 1
+    row = plan.costs([('drop', P)], cache)[0]
+    assert (row['done'], row['to_run']) == (1, 0)
+    assert adopt_done([('drop', P)], cache) == 0                     # already in the cache: nothing copied

@@ -26,7 +26,7 @@ from seeddem.gap import data as gdata
 from seeddem.gap import diagnose as D
 from seeddem.gap import detect, plan, report, synth
 from seeddem.gap.effects import EFFECTS, MODELS, TIERS
-from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, failure_summary, model_requests
+from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, adopt_done, failure_summary, model_requests
 
 
 def diagnose_inputs(a):
@@ -351,7 +351,11 @@ def command_requests(a):
 
 def cmd_plan(a):
     tier, reqs = command_requests(a)
+    adopted = adopt_done(reqs, a.cache)
     print('# Plan of `gap %s` at tier %s (cache %s): nothing simulated\n' % (a.cmd, tier, a.cache))
+    if adopted:
+        print('%d done run(s) copied into the cache from the catalogue (a restored archive, another study).\n'
+              % adopted)
     print('\n'.join(plan.summary(plan.costs(reqs, a.cache), a.jobs)))
     return 0
 

@@ -99,6 +99,20 @@ def failure_summary(failures):
     return '; '.join('%d x %s' % (n, w) for w, n in why.most_common())
 
 
+def adopt_done(requests, cache_dir):
+    """Copy into the cache every requested run the catalogue holds done at this code version (a restored
+    archive, another study), as run_study would before simulating; nothing is simulated. Returns how many."""
+    by_scene = {}
+    for exp, P in requests:
+        by_scene.setdefault(EXPERIMENTS[exp]['scene'], {})[_run_name(exp, P)] = P
+    n = 0
+    for scene, runs in by_scene.items():
+        fresh = {k: P for k, P in runs.items() if not (Path(cache_dir) / 'runs' / k / 'result.json').exists()}
+        if fresh:
+            n += sum(r.ok for r in done_results(scene, sorted(fresh.items()), cache_dir).values())
+    return n
+
+
 class Simulator:
     """Runs scene settings through run_study and reads the observables. ``calls`` counts the runs asked,
     ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time. ``tier``: the
