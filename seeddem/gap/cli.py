@@ -329,14 +329,12 @@ def cmd_real(a):
 def command_requests(a):
     """(tier, every run the command will ask for): the truth side and the model side, nothing simulated."""
     effs = chosen_effects(getattr(a, 'effects', None))
-    if a.cmd in ('diagnose', 'real'):
-        tier = a.tier or 'smoke'
-        if a.cmd == 'diagnose':
-            _, rows, model, _ = diagnose_inputs(a)
-        else:
-            _, rows, _ = gdata.load(gdata.PHYSICAL)
-            model = 'per_material'
-        return tier, model_requests(rows, model, tier, effs)[0]
+    if a.cmd == 'real':
+        from seeddem.gap import realcase
+        return a.tier or 'smoke', realcase.requests(a.tier or 'smoke', effs)
+    if a.cmd == 'diagnose':
+        _, rows, model, _ = diagnose_inputs(a)
+        return a.tier or 'smoke', model_requests(rows, model, a.tier or 'smoke', effs)[0]
     truths = (suite_truths(a.truth_dir) if a.cmd == 'validate' else
               [synth.load_truth(a.truth if a.cmd == 'synth' else a.plan)])
     tier = suite_tier(truths, a.tier)
@@ -351,12 +349,12 @@ def command_requests(a):
 
 def cmd_plan(a):
     tier, reqs = command_requests(a)
-    adopted = adopt_done(reqs, a.cache)
+    done, copied = adopt_done(reqs, a.cache)
     print('# Plan of `gap %s` at tier %s (cache %s): nothing simulated\n' % (a.cmd, tier, a.cache))
-    if adopted:
+    if copied:
         print('%d done run(s) copied into the cache from the catalogue (a restored archive, another study).\n'
-              % adopted)
-    print('\n'.join(plan.summary(plan.costs(reqs, a.cache), a.jobs)))
+              % copied)
+    print('\n'.join(plan.summary(plan.costs(reqs, a.cache, done), a.jobs)))
     return 0
 
 
@@ -400,7 +398,10 @@ def main(argv=None):
     sub.add_parser('physical-data')
     a = ap.parse_args(argv)
     try:
-        if a.plan_only and a.cmd != 'physical-data':
+        if a.plan_only:
+            if a.cmd == 'physical-data':
+                raise InputError('--plan', 'plans a command that simulates (diagnose, real, synth, validate, '
+                                 'levels); physical-data simulates nothing')
             return cmd_plan(a)
         return {'diagnose': cmd_diagnose, 'synth': cmd_synth, 'validate': cmd_validate, 'levels': cmd_levels,
                 'real': cmd_real, 'physical-data': cmd_physical}[a.cmd](a)

@@ -14,7 +14,7 @@ from collections import OrderedDict
 from pathlib import Path
 
 from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS, SCENE_FIXED
-from seeddem.gap.simulate import _run_name, read_cache
+from seeddem.gap.simulate import _run_name, cached_failures, read_cache
 
 
 def _switch_keys():
@@ -59,8 +59,9 @@ def label(exp, P):
 
 
 def cpu_s(result):
-    v = result.get('cpu_time_s', result.get('wall_time_s'))
-    return float(v) if v is not None else None
+    """A finished run's CPU time (its wall time when older runs did not record CPU); None if neither is > 0."""
+    v = result.get('cpu_time_s') or result.get('wall_time_s')
+    return float(v) if v and float(v) > 0 else None
 
 
 def analogue_keys(exp, P):
@@ -71,31 +72,29 @@ def analogue_keys(exp, P):
 
 
 SIZE_KEYS = ('fidelity', 'n_seeds', 'n_orientations', 'rest_basis')
-NEAREST = ('the same settings', 'the same switches and size', 'any run of the size')
+NEAREST = ('the same cost class', 'the same switches and size', 'other switches, the same size')
 
 
-def costs(requests, cache_dir):
+def costs(requests, cache_dir, done):
     """Rows, one per (experiment, switches) of the unique requests: dict(experiment, what, asked, done,
     failed, to_run, each_s (median CPU of the costed runs to simulate), basis (how they were costed),
-    uncosted (runs with no finished analogue), cpu_s)."""
-    cache = read_cache(cache_dir)
+    uncosted (runs with no finished analogue), cpu_s, longest_s). ``done``: the names the command would reuse
+    (simulate.adopt_done); a run failed in the cache is not run again (simulate.cached_failures)."""
     analogues = {}
-    for exp, P, d in cache.values():
+    for exp, P, d in read_cache(cache_dir).values():
         if d.get('status') == 'done' and cpu_s(d) is not None:
             for key in analogue_keys(exp, P):
                 analogues.setdefault(key, []).append(cpu_s(d))
+    unique = OrderedDict((_run_name(x, Q), (x, Q)) for x, Q in requests)
+    failed = cached_failures(cache_dir, [n for n in unique if n not in done])
     rows = OrderedDict()
-    for name, (exp, P) in OrderedDict((_run_name(x, P), (x, P)) for x, P in requests).items():
+    for name, (exp, P) in unique.items():
         what = label(exp, P)
         r = rows.setdefault((exp, what), dict(experiment=exp, what=what, asked=0, done=0, failed=0, to_run=0,
                                               each=[], basis=set(), uncosted=0))
         r['asked'] += 1
-        status = cache.get(name, (None, None, {}))[2].get('status')
-        if status == 'done':
-            r['done'] += 1
-            continue
-        if status == 'failed':
-            r['failed'] += 1          # a deterministic failure is not run again (simulate.Simulator.run)
+        if name in done or name in failed:
+            r['done' if name in done else 'failed'] += 1
             continue
         r['to_run'] += 1
         for level, key in enumerate(analogue_keys(exp, P)):
@@ -107,15 +106,17 @@ def costs(requests, cache_dir):
             r['uncosted'] += 1
     for r in rows.values():
         r['cpu_s'] = sum(r['each'])
+        r['longest_s'] = max(r['each'], default=0.0)
         r['each_s'] = statistics.median(r['each']) if r['each'] else None
     return list(rows.values())
 
 
 def summary(rows, jobs=1, cores=None):
-    """Markdown lines: the table and the totals (wall time: CPU time over the jobs that get a core each)."""
+    """Markdown lines: the table and the totals (wall time: CPU time over the jobs that get a core each, and
+    never less than the longest run)."""
     par = max(1, min(jobs, cores or os.cpu_count() or 1))
-    L = ['| experiment | runs | asked | done in the cache | failed there (not re-run) | to simulate | CPU each '
-         '(median) | costed from finished runs of | CPU to simulate |', '|---|---|---|---|---|---|---|---|---|']
+    L = ['| experiment | switches on | asked | done in the cache | failed there (not re-run) | to simulate | CPU '
+         'each (median) | costed from finished runs of | CPU to simulate |', '|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         basis = ', '.join(b for b in NEAREST if b in r['basis'])
         if r['uncosted']:
@@ -127,11 +128,16 @@ def summary(rows, jobs=1, cores=None):
     for r in rows:
         by_exp[r['experiment']] = by_exp.get(r['experiment'], 0) + r['to_run']
     cpu = sum(r['cpu_s'] for r in rows)
+    wall = max([cpu / par] + [r['longest_s'] for r in rows])
     unknown = sum(r['uncosted'] for r in rows)
+    borrowed = sum(r['to_run'] - r['uncosted'] for r in rows if r['basis'] == {NEAREST[2]})
+    notes = ['%d run(s) not costed: no finished run of their size in the cache' % unknown] if unknown else []
+    if borrowed:
+        notes.append('%d costed from runs with other switches on: too low where a switch adds work, as '
+                     'cohesion does' % borrowed)
     L += ['', 'To simulate: %s; about **%.1f CPU-h**%s, so about %.1f h of wall time at JOBS=%d on this machine '
-              'with nothing else running (CPU time over %d job(s) with a core each; YADE jobs beyond the cores '
-              'share them and gain nothing).' % (
+              'with nothing else running (CPU time over %d job(s) with a core each, and no less than the longest '
+              'run; YADE jobs beyond the cores share them and gain nothing).' % (
               ', '.join('%d %s' % (n, e) for e, n in by_exp.items()) or 'nothing', cpu / 3600,
-              ' (%d run(s) not costed: no finished run of their size in the cache)' % unknown
-              if unknown else '', cpu / 3600 / par, max(1, jobs), par)]
+              ' (%s)' % '; '.join(notes) if notes else '', wall / 3600, max(1, jobs), par)]
     return L

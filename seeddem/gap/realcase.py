@@ -19,7 +19,7 @@ from seeddem.gap import data as gdata
 from seeddem.gap import report
 from seeddem.gap.diagnose import DETECTABLE
 from seeddem.gap.effects import EFFECTS
-from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, failure_summary
+from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, failure_summary, model_requests
 
 SPLITS = (('single-seed tests -> repose angle', ['lift']),
           ('repose angle -> single-seed tests', ['incline', 'drop']),
@@ -32,6 +32,15 @@ PILES = {'smoke': 'the smoke-tier cone holds 150 seeds, a ~10 mm pile: its angle
                   'cone: the tier offset of the quick lift (docs/VALIDATION.md) is part of any repose gap'}
 
 
+MODEL = 'per_material'      # the real seeds met three wall materials: each its own friction and restitution
+
+
+def requests(tier, effects=None):
+    """Every run the real case asks for (its three splits share one model side), nothing simulated."""
+    _, rows, _ = gdata.load(gdata.PHYSICAL)
+    return model_requests(rows, MODEL, tier, effects)[0]
+
+
 def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='smoke', offline=False):
     """Write one report per split under ``out``; return markdown lines summarising them."""
     out = Path(out)
@@ -41,8 +50,7 @@ def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='sm
     lines, last_next = [], None
     for title, hold in SPLITS:
         sub = out / ('physical' + ('-holdout-' + '-'.join(hold) if hold else ''))
-        res, path = report.run(rows, name, 'per_material', sim, sub, hold, 'seeddem/gap/data/physical.json',
-                               effects)
+        res, path = report.run(rows, name, MODEL, sim, sub, hold, 'seeddem/gap/data/physical.json', effects)
         H = res['heldout']
         link = os.path.relpath(path, out)     # relative to summary.md: the links hold in archive/gap-<tier>/report
         rk = res['ranking'][:2]

@@ -8,7 +8,8 @@ import numpy as np
 from seeddem.io import atomic_savefig, atomic_write_json, atomic_write_text
 from seeddem.gap import diagnose as D
 from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS, NO_CRN_SCENES
-from seeddem.gap.simulate import model_table
+from seeddem.errors import InputError
+from seeddem.gap.simulate import failure_summary, model_table
 
 
 def analyse(rows, model, sim, holdout_experiments=None, effects=None):
@@ -16,6 +17,9 @@ def analyse(rows, model, sim, holdout_experiments=None, effects=None):
     (None: leave-one-observable-out for the before/after gap)."""
     T = model_table(rows, model, sim, effects)
     keep = ~np.isnan(T['f0'])
+    if not keep.any():
+        raise InputError('model side', 'no data row has a model-side value: every run at the start point failed '
+                         'or is missing (%s); nothing to diagnose' % failure_summary(sim.failures))
     rows_k = [r for r, k in zip(rows, keep) if k]
     y = np.array([r.mean for r in rows_k])
     se = np.array([r.se for r in rows_k])

@@ -99,18 +99,46 @@ def failure_summary(failures):
     return '; '.join('%d x %s' % (n, w) for w, n in why.most_common())
 
 
-def adopt_done(requests, cache_dir):
-    """Copy into the cache every requested run the catalogue holds done at this code version (a restored
-    archive, another study), as run_study would before simulating; nothing is simulated. Returns how many."""
-    by_scene = {}
+def by_scene(requests):
+    """{scene script: {run name: params}} of (experiment, params) requests, repeats merged."""
+    out = {}
     for exp, P in requests:
-        by_scene.setdefault(EXPERIMENTS[exp]['scene'], {})[_run_name(exp, P)] = P
-    n = 0
-    for scene, runs in by_scene.items():
-        fresh = {k: P for k, P in runs.items() if not (Path(cache_dir) / 'runs' / k / 'result.json').exists()}
-        if fresh:
-            n += sum(r.ok for r in done_results(scene, sorted(fresh.items()), cache_dir).values())
-    return n
+        out.setdefault(EXPERIMENTS[exp]['scene'], {})[_run_name(exp, P)] = P
+    return out
+
+
+def cached_failures(cache_dir, names):
+    """{name: reason} of the runs whose cached result says 'failed' for these very parameters (a pile that
+    never comes to rest): deterministic, so they are not run again."""
+    out = {}
+    for n in names:
+        f = Path(cache_dir) / 'runs' / n / 'result.json'
+        try:
+            d = json.loads(f.read_text()) if f.exists() else None
+        except ValueError:
+            d = None
+        if d and d.get('status') == 'failed':
+            out[n] = d.get('reason', 'failed')
+    return out
+
+
+def reusable(scene, runs, cache_dir):
+    """The names of {name: params} that run_study would not simulate again: a done result at this code
+    version in the cache or the catalogue (a restored archive, another study). Nothing is queued."""
+    return {n for n, r in done_results(scene, sorted(runs.items()), cache_dir, register=False).items() if r.ok}
+
+
+def adopt_done(requests, cache_dir):
+    """(done, copied): the names of the requested runs a gap command would reuse, not simulate (a run failed
+    in the cache is not among them), and how many of them were copied into the cache from the catalogue."""
+    done, copied = set(), 0
+    for scene, runs in by_scene(requests).items():
+        failed = cached_failures(cache_dir, list(runs))
+        had = {n for n in runs if (Path(cache_dir) / 'runs' / n / 'result.json').exists()}
+        ok = reusable(scene, {n: P for n, P in runs.items() if n not in failed}, cache_dir)
+        done |= ok
+        copied += len(ok - had)
+    return done, copied
 
 
 class Simulator:
@@ -155,28 +183,18 @@ class Simulator:
 
     def run(self, requests):
         """requests: list of (exp, params). Returns a list of result dicts (None for a failed run)."""
-        by_scene = {}
-        for exp, P in requests:
-            by_scene.setdefault(EXPERIMENTS[exp]['scene'], {})[_run_name(exp, P)] = P
+        scenes = by_scene(requests)
         results = {}
-        for scene in list(by_scene):
-            # a run that failed deterministically (the scene wrote a 'failed' result for these very
-            # parameters: e.g. a pile that never comes to rest) is not run again: it stays failed
-            for n in list(by_scene[scene]):
-                f = self.cache_dir / 'runs' / n / 'result.json'
-                try:
-                    d = json.loads(f.read_text()) if f.exists() else None
-                except ValueError:
-                    d = None
-                if d and d.get('status') == 'failed':
-                    self.failures[n] = d.get('reason', 'failed')
-                    results[n] = None
-                    self.asked.add(n)
-                    del by_scene[scene][n]
-        for scene, runs in by_scene.items():
+        for runs in scenes.values():
+            for n, why in cached_failures(self.cache_dir, list(runs)).items():
+                self.failures[n] = why
+                results[n] = None
+                self.asked.add(n)
+                del runs[n]
+        for scene, runs in scenes.items():
             if not runs:
                 continue
-            before = {n for n in runs if (self.cache_dir / 'runs' / n / 'result.json').exists()}
+            before = set() if self.offline else reusable(scene, runs, self.cache_dir)   # not simulated again
             # offline: only what the cache or a restored archive holds; a run it lacks (failed when it ran --
             # failed runs are not archived -- or never run) counts as failed, named in the failures
             rr = (done_results(scene, sorted(runs.items()), self.cache_dir) if self.offline else

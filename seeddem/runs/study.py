@@ -312,9 +312,10 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     return results
 
 
-def done_results(script, runs, study_dir, catalogue=None, validate=True):
+def done_results(script, runs, study_dir, catalogue=None, validate=True, register=True):
     """{name: RunResult} without simulating anything: each run's done result at this code version, from the
-    catalogue (any study, a restored archive) or its own directory; the others failed 'not run'."""
+    catalogue (any study, a restored archive) or its own directory; the others failed 'not run'.
+    ``register=False``: the runs not done are not entered in the catalogue (a plan, not a study)."""
     from seeddem.runs.runner import RunResult
     study_dir = Path(study_dir)
     items = prepare_runs(script, runs, study_dir, validate=validate)
@@ -322,7 +323,8 @@ def done_results(script, runs, study_dir, catalogue=None, validate=True):
     sid = str(study_dir.resolve())
     out = {}
     for r in items:
-        cat.register(sid, r.name, r.key, r.script, r.full, r.comp, r.wd)
+        if register:
+            cat.register(sid, r.name, r.key, r.script, r.full, r.comp, r.wd)
         hit = _reuse(cat, r)
         out[r.name] = hit if hit is not None else RunResult(status="failed", reason="not run (--no-run)",
                                                             workdir=r.wd)
