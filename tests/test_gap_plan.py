@@ -11,9 +11,9 @@ import pytest
 from seeddem.errors import InputError
 from seeddem.gap import cli, plan, synth
 from seeddem.gap.detect import design_rows
+from seeddem.gap.simulate import _run_name, model_requests, model_table, scene_params, thetas_for
 from seeddem.runs import catalogue as C
 from seeddem.runs import study
-from seeddem.gap.simulate import _run_name, model_requests, model_table, scene_params, thetas_for
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_SUITE = ROOT / 'designs' / 'gap' / 'truth_quick'
@@ -121,7 +121,6 @@ def test_levels_plans_only_when_asked(tmp_path, capsys, monkeypatch):
     assert cli.main(['--cache', str(tmp_path), 'levels', truth]) == 0 and called == [truth]
     assert cli.main(['--cache', str(tmp_path), '--plan', 'levels', truth]) == 0 and called == [truth]
     assert '40 lift' in capsys.readouterr().out          # the model side only: 8 + 2 x 4 + 6 x 4 fills
-
 
 
 def test_the_plan_counts_a_run_the_catalogue_holds_from_another_study_as_done(tmp_path, monkeypatch):
