@@ -216,3 +216,31 @@ def test_the_plan_names_exactly_the_runs_the_command_asks_for(argv, out, tmp_pat
     assert cli.main(argv[:2] + ['--plan'] + argv[2:]) == 0
     names = {_run_name(x, P) for x, P in planned[0]}
     assert names and names == sims.asked()
+
+
+def test_a_drained_suite_stops_without_a_verdict_and_a_drained_run_is_not_a_cached_failure(tmp_path, monkeypatch,
+                                                                                          capsys):
+    """The real Simulator and run_study on an empty cache with DRAIN present: no YADE starts. validate stops
+    (rc 3, the drain named) instead of diagnosing a case on part of its runs; levels' simulator counts the
+    drained runs as failed (its table says provisional); nothing drained is remembered as failed."""
+    from seeddem.gap import simulate
+    monkeypatch.setenv('SEEDDEM_CATALOGUE', str(tmp_path / 'cat.sqlite'))
+    monkeypatch.chdir(ROOT)
+    cache = tmp_path / 'cache'
+    cache.mkdir()
+    (cache / study.DRAIN).write_text('')
+    truths = tmp_path / 'truths'
+    truths.mkdir()
+    (truths / 'quick_null.toml').write_text((QUICK_SUITE / 'quick_null.toml').read_text())
+    rc = cli.main(['--cache', str(cache), 'validate', '--truth-dir', str(truths), '--out', str(tmp_path / 'v')])
+    err = capsys.readouterr().err
+    truth_runs = synth.truth_requests(synth.load_truth(truths / 'quick_null.toml'))[1]
+    assert rc == 3 and 'drained: %d run(s) not started' % len(truth_runs) in err      # the truth's, the first asked
+    assert 'run the same command again' in err and not (tmp_path / 'v').exists()     # no case, no summary
+    req = truth_runs[:1]
+    sim = simulate.Simulator(cache, tier='quick', log=None)
+    assert sim.run(req) == [None]
+    assert simulate.drained_names(sim.failures) == [_run_name(*req[0])]
+    assert simulate.cached_failures(cache, [_run_name(*req[0])]) == {}      # runs once the drain is lifted
+    with pytest.raises(simulate.Drained):
+        simulate.Simulator(cache, tier='quick', log=None, stop_on_drain=True).run(req)

@@ -26,7 +26,7 @@ from seeddem.gap import data as gdata
 from seeddem.gap import diagnose as D
 from seeddem.gap import detect, plan, report, synth
 from seeddem.gap.effects import EFFECTS, MODELS, TIERS
-from seeddem.gap.simulate import DEFAULT_CACHE, Simulator, adopt_done, failure_summary, model_requests
+from seeddem.gap.simulate import DEFAULT_CACHE, Drained, Simulator, adopt_done, failure_summary, model_requests
 
 
 def diagnose_inputs(a):
@@ -46,7 +46,7 @@ def cmd_diagnose(a):
     name, rows, model, hold = diagnose_inputs(a)
     out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else '')
                                               + ('' if a.tier in (None, 'smoke') else '-' + a.tier))))
-    sim = Simulator(a.cache, jobs=a.jobs, tier=a.tier or 'smoke')
+    sim = Simulator(a.cache, jobs=a.jobs, tier=a.tier or 'smoke', stop_on_drain=True)
     effs = chosen_effects(a.effects)
     res, path = report.run(rows, name, model, sim, out, hold or None, a.data, effs)
     print('%s: %s -> %s' % (name, res['verdict'], path))
@@ -55,7 +55,7 @@ def cmd_diagnose(a):
 
 def cmd_synth(a):
     T = synth.load_truth(a.truth)
-    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier)))
+    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier), stop_on_drain=True))
     atomic_write_json(a.out, doc)
     print('wrote %s (%s)' % (a.out, T['name']))
     return 0
@@ -90,7 +90,7 @@ def cmd_validate(a):
     effs = chosen_effects(a.effects)
     truths = suite_truths(a.truth_dir)
     tier = suite_tier(truths, a.tier)
-    sim = Simulator(a.cache, jobs=a.jobs, tier=tier)
+    sim = Simulator(a.cache, jobs=a.jobs, tier=tier, stop_on_drain=True)   # no case verdict on part of its runs
     t0 = time.time()
     cases = []
     for T in truths:
@@ -408,6 +408,9 @@ def main(argv=None):
     except InputError as e:
         print(e, file=sys.stderr)
         return 2
+    except Drained as e:      # a planned stop (the session's end), not a failure: nothing written is partial
+        print(e, file=sys.stderr)
+        return 3
 
 
 if __name__ == '__main__':

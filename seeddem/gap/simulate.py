@@ -141,19 +141,38 @@ def adopt_done(requests, cache_dir):
     return done, copied
 
 
+class Drained(Exception):
+    """Runs a command needs were not started because the study was drained (``<cache>/DRAIN``): what follows
+    would be computed without them, so the command stops; the finished runs stay in the cache."""
+
+    def __init__(self, names, cache_dir):
+        self.names = sorted(names)
+        super().__init__('drained: %d run(s) not started because %s exists; the finished runs are cached. Remove '
+                         'it and run the same command again to continue (nothing finished is simulated again)'
+                         % (len(self.names), Path(cache_dir) / 'DRAIN'))
+
+
+def drained_names(failures):
+    """The runs of {run: reason} that a drain kept from starting (study.drained)."""
+    return [n for n, why in failures.items() if str(why).startswith('not run: drained')]
+
+
 class Simulator:
     """Runs scene settings through run_study and reads the observables. ``calls`` counts the runs asked,
     ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time. ``tier``: the
     diagnosis's tier (effects.TIERS), the fixed settings of every run it asks for; ``offline``: nothing is
-    simulated (a report rebuilt from archived runs)."""
+    simulated (a report rebuilt from archived runs); ``stop_on_drain``: a drained run raises Drained instead of
+    counting as failed (a diagnosis on part of its runs would be a wrong answer, not a provisional one)."""
 
-    def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=None, log=sys.stderr, tier='smoke', offline=False):
+    def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=None, log=sys.stderr, tier='smoke', offline=False,
+                 stop_on_drain=False):
         self.cache_dir = Path(cache_dir)
         self.tier = check_tier(tier)
         # per run: a smoke lift takes ~1 min, a quick one 10-25 (cohesion's PyRunner: 25 min alone, ~45 beside
         # three other jobs); a few times that is a hang
         self.jobs, self.timeout, self.log = jobs, timeout or TIMEOUT_S[self.tier], log
         self.offline = offline   # True: every run from the cache or a restored archive (study.done_results)
+        self.stop_on_drain = stop_on_drain
         self.asked = set()
         self.simulated = 0
         self.wall_s = 0.0
@@ -212,6 +231,9 @@ class Simulator:
                     self.failures[name] = 'not in the cache or archive (offline)' if self.offline else r.reason
                     results[name] = None
             self._index = None
+        stopped = drained_names({n: self.failures.get(n) for n in results if results[n] is None})
+        if self.stop_on_drain and stopped:
+            raise Drained(stopped, self.cache_dir)
         out = []
         for exp, P in requests:
             out.append(results[_run_name(exp, P)])

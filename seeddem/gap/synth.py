@@ -49,7 +49,7 @@ from seeddem.io import atomic_write_json
 from seeddem.gap.data import SCHEMA, _did_you_mean, parse
 from seeddem.gap.designs import DESIGNS
 from seeddem.gap.effects import EFFECTS, EXPERIMENTS, MODELS, check_tier
-from seeddem.gap.simulate import TRUTH_SEED_BASE, Simulator, read_observable, scene_params, thetas_for
+from seeddem.gap.simulate import TRUTH_SEED_BASE, Drained, Simulator, read_observable, scene_params, thetas_for
 
 TRUTH_KEYS = ('name', 'design', 'model', 'seed', 'baseline', 'effects', 'overrides', 'replicates', 'noise',
               'stated_sd', 'description', 'experiments', 'level_source', 'tier')
@@ -189,10 +189,13 @@ def main(argv=None):
     a = ap.parse_args(argv)
     try:
         T = load_truth(a.truth)
-        doc = synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=T['tier']))
+        doc = synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=T['tier'], stop_on_drain=True))
     except InputError as e:
         print(e, file=sys.stderr)
         return 2
+    except Drained as e:
+        print(e, file=sys.stderr)
+        return 3
     atomic_write_json(a.out, doc)
     print('wrote %s' % a.out)
     return 0
