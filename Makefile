@@ -191,7 +191,8 @@ metering-geometry: setup
 #   every gap target: CACHE=dir (the run cache), EFFECTS=a,b (candidate effects; default the whole library),
 #   TIER=smoke|quick (the model side's lift: 150 or 1000 seeds; validate: the truth files' tier),
 #   PLAN=1 (simulate nothing: the runs the target needs, those the cache holds, the CPU-h of the rest)
-GAP_OPTS = $(if $(CACHE),--cache $(CACHE)) $(if $(TIER),--tier $(TIER)) $(if $(PLAN),--plan)
+#   ARCHIVE=archive/gap-<tier> (pack each run into that archive as it finishes: a session cut mid-study keeps it)
+GAP_OPTS = $(if $(CACHE),--cache $(CACHE)) $(if $(TIER),--tier $(TIER)) $(if $(PLAN),--plan) $(if $(ARCHIVE),--archive-to $(ARCHIVE))
 GAP_EFFECTS = $(if $(EFFECTS),--effects $(EFFECTS))
 gap: setup
 	@test -n "$(DATA)" || { echo "usage: make gap DATA=data.json [MODEL=tied|per_material HOLDOUT=lift OUT=dir]"; exit 2; }

@@ -1,8 +1,8 @@
 """Studies at scale against real YADE (issue 7): a SIGKILLed runner resumes without losing or double-counting
 a run, the Dask runner gives the local runner's results, a study packed into an archive and restored into a fresh
 catalogue (another checkout) is reused, not simulated again, every injected fault is recorded with its reason
-while the rest of the study completes, a drained study starts no new run and resumes them later, and
-yade-batch runs the same table.
+while the rest of the study completes, a drained study starts no new run and resumes them later, a study
+packs each finished run into its archive at once, and yade-batch runs the same table.
 
 The study: 6 runs of the real single-seed drop scene (single_drop.py) at the `smoke` tier, 3 orientations
 per run (a few seconds each), seeds 101-106. One YADE at a time except in the Dask test (2 workers).
@@ -207,6 +207,32 @@ def test_a_drained_study_starts_no_new_run_and_resumes_them_once_the_file_is_gon
     again = run_study(SCENE, runs, study, jobs=1, timeout=180, catalogue=cat_path, validate=False, log=None)
     assert all(r.ok for r in again.values()), {n: r.reason for n, r in again.items()}
     assert again["d1"].result["n_drops"] == 2 and not (study / "DRAIN").exists()   # 'drain' reused, not rerun
+
+
+@requires_yade
+def test_a_study_packs_each_finished_run_into_its_archive_at_once(tmp_path):
+    """``archive_to``: when a study stops early (here drained by its second run) its finished runs are already in
+    the archive, the unstarted one is not; the scene run restores into a fresh catalogue and is reused there
+    (the drain script is a test fault, not a scene of this checkout, so it does not restore)."""
+    from seeddem.runs import archive
+    study, arch = tmp_path / "study", tmp_path / "archive"
+    ok = {"fidelity": "smoke", "n_orientations": 2}
+    runs = [("d1", dict(ok, seed=1), ROOT / "yade_scripts" / SCENE),
+            ("drain", {"drain_file": str(study / "DRAIN")}, FAULTS / "touch_drain.py"),
+            ("d2", dict(ok, seed=2), ROOT / "yade_scripts" / SCENE)]
+    res = run_study(SCENE, runs, study, jobs=1, timeout=180, catalogue=tmp_path / "cat.sqlite", validate=False,
+                    log=None, archive_to=arch)
+    assert res["d1"].ok and res["drain"].ok and res["d2"].reason.startswith("not run: drained")
+    packed = {json.loads((d / "run.json").read_text())["used_by"][0][1] for d in arch.iterdir()}
+    assert packed == {"d1", "drain"}, packed
+    db = tmp_path / "elsewhere.sqlite"
+    assert len(archive.restore([arch], db, dest=tmp_path / "restored", log=None)["restored"]) == 1
+    (study / "DRAIN").unlink()
+    again = run_study(SCENE, runs[:1], tmp_path / "study2", jobs=1, timeout=180, catalogue=db, validate=False,
+                      log=None)
+    assert again["d1"].result["e_rebound_mean"] == res["d1"].result["e_rebound_mean"]
+    rows = Catalogue(db).study_rows((tmp_path / "study2").resolve())
+    assert [Catalogue(db).attempts(r["key"]) for r in rows] == [[]]          # reused, never simulated there
 
 
 @requires_yade

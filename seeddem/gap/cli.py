@@ -46,7 +46,7 @@ def cmd_diagnose(a):
     name, rows, model, hold = diagnose_inputs(a)
     out = Path(a.out or ('results/gap/%s' % (name + ('-holdout-' + '-'.join(hold) if hold else '')
                                               + ('' if a.tier in (None, 'smoke') else '-' + a.tier))))
-    sim = Simulator(a.cache, jobs=a.jobs, tier=a.tier or 'smoke', stop_on_drain=True)
+    sim = Simulator(a.cache, jobs=a.jobs, tier=a.tier or 'smoke', stop_on_drain=True, archive_to=a.archive_to)
     effs = chosen_effects(a.effects)
     res, path = report.run(rows, name, model, sim, out, hold or None, a.data, effs)
     print('%s: %s -> %s' % (name, res['verdict'], path))
@@ -55,7 +55,8 @@ def cmd_diagnose(a):
 
 def cmd_synth(a):
     T = synth.load_truth(a.truth)
-    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier), stop_on_drain=True))
+    doc = synth.synthesize(T, Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier), stop_on_drain=True,
+                                              archive_to=a.archive_to))
     atomic_write_json(a.out, doc)
     print('wrote %s (%s)' % (a.out, T['name']))
     return 0
@@ -90,7 +91,8 @@ def cmd_validate(a):
     effs = chosen_effects(a.effects)
     truths = suite_truths(a.truth_dir)
     tier = suite_tier(truths, a.tier)
-    sim = Simulator(a.cache, jobs=a.jobs, tier=tier, stop_on_drain=True)   # no case verdict on part of its runs
+    # no case verdict on part of its runs
+    sim = Simulator(a.cache, jobs=a.jobs, tier=tier, stop_on_drain=True, archive_to=a.archive_to)
     t0 = time.time()
     cases = []
     for T in truths:
@@ -282,7 +284,7 @@ def write_validation(out, cases, sim, wall, truth_dir='designs/gap/truth'):
 def cmd_levels(a):
     """The detectability rule's truth levels on a measurement plan (a truth file; its effects are ignored)."""
     T = synth.load_truth(a.plan)
-    sim = Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier))
+    sim = Simulator(a.cache, jobs=a.jobs, tier=suite_tier([T], a.tier), archive_to=a.archive_to)
     text = levels_text(T, a.plan, detect.rule_table(T, sim), sim.failures)
     if a.out:
         atomic_write_text(a.out, text)
@@ -317,7 +319,7 @@ def cmd_real(a):
     tier = a.tier or 'smoke'
     out = Path(a.out or 'results/gap/physical-%s' % tier)
     lines = realcase.run(out, cache=a.cache, jobs=a.jobs, effects=chosen_effects(a.effects), tier=tier,
-                         offline=a.offline)
+                         offline=a.offline, archive_to=a.archive_to)
     text = ('# The real case at tier %s\n\nMade %s at commit %s (the model-side runs\' own scene code versions: '
             'their run.json in the archive).\n\n' % (tier, time.strftime('%Y-%m-%d'), git_commit()) +
             '\n'.join(lines) + '\n')
@@ -369,6 +371,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog='seeddem.gap.cli', description='sim-to-real gap diagnosis')
     ap.add_argument('--cache', default=str(DEFAULT_CACHE), help='shared run cache (run_study directory)')
     ap.add_argument('--jobs', type=int, default=1)
+    ap.add_argument('--archive-to', help='an archive directory (archive/<name>) each finished run is packed into at '
+                                         'once, so a session that ends mid-run keeps it (seeddem/runs/archive.py)')
     ap.add_argument('--plan', dest='plan_only', action='store_true',
                     help='simulate nothing: the runs the command needs, those the cache holds, the CPU time of the rest')
     ap.add_argument('--tier', choices=list(TIERS), help="the model side's tier (default smoke; validate and "

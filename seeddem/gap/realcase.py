@@ -41,11 +41,12 @@ def requests(tier, effects=None):
     return model_requests(rows, MODEL, tier, effects)[0]
 
 
-def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='smoke', offline=False):
+def run(out, cache=DEFAULT_CACHE, jobs=1, log=sys.stderr, effects=None, tier='smoke', offline=False,
+        archive_to=None):
     """Write one report per split under ``out``; return markdown lines summarising them."""
     out = Path(out)
     name, rows, doc = gdata.load(gdata.PHYSICAL)
-    sim = Simulator(cache, jobs=jobs, log=log, tier=tier, offline=offline)
+    sim = Simulator(cache, jobs=jobs, log=log, tier=tier, offline=offline, archive_to=archive_to)
     t0 = time.time()
     lines, last_next = [], None
     for title, hold in SPLITS:

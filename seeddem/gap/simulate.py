@@ -162,10 +162,11 @@ class Simulator:
     ``simulated`` those actually simulated (not in the cache), ``wall_s`` their wall time. ``tier``: the
     diagnosis's tier (effects.TIERS), the fixed settings of every run it asks for; ``offline``: nothing is
     simulated (a report rebuilt from archived runs); ``stop_on_drain``: a drained run raises Drained instead of
-    counting as failed (a diagnosis on part of its runs would be a wrong answer, not a provisional one)."""
+    counting as failed (a diagnosis on part of its runs would be a wrong answer, not a provisional one);
+    ``archive_to``: an archive directory every finished run is packed into at once (run_study's)."""
 
     def __init__(self, cache_dir=DEFAULT_CACHE, jobs=1, timeout=None, log=sys.stderr, tier='smoke', offline=False,
-                 stop_on_drain=False):
+                 stop_on_drain=False, archive_to=None):
         self.cache_dir = Path(cache_dir)
         self.tier = check_tier(tier)
         # per run: a smoke lift takes ~1 min, a quick one 10-25 (cohesion's PyRunner: 25 min alone, ~45 beside
@@ -173,6 +174,7 @@ class Simulator:
         self.jobs, self.timeout, self.log = jobs, timeout or TIMEOUT_S[self.tier], log
         self.offline = offline   # True: every run from the cache or a restored archive (study.done_results)
         self.stop_on_drain = stop_on_drain
+        self.archive_to = archive_to
         self.asked = set()
         self.simulated = 0
         self.wall_s = 0.0
@@ -218,7 +220,7 @@ class Simulator:
             # failed runs are not archived -- or never run) counts as failed, named in the failures
             rr = (done_results(scene, sorted(runs.items()), self.cache_dir) if self.offline else
                   run_study(scene, sorted(runs.items()), self.cache_dir, jobs=self.jobs, timeout=self.timeout,
-                            log=self.log))
+                            log=self.log, archive_to=self.archive_to))
             for name, r in rr.items():
                 self.asked.add(name)
                 if name not in before and not self.offline:

@@ -206,7 +206,7 @@ def write_batch_table(study_dir, items, name="batch.table"):
 
 def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=sys.stderr, *,
               runner=None, scheduler=None, client=None, catalogue=None, retries=1, validate=True,
-              timeouts=None, wait_poll_s=2.0):
+              timeouts=None, wait_poll_s=2.0, archive_to=None):
     """runs: list of (name, params) or (name, params, script). Returns {name: RunResult} in the given order.
 
     ``jobs``: parallel runs (None: one per core; ignored by the Dask runner, which submits every run and
@@ -214,7 +214,9 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     threads per run (None: ``$THREADS`` or 1); ``catalogue``: path of the SQLite catalogue (default
     ``$SEEDDEM_CATALOGUE`` or ``results/catalogue.sqlite``); ``retries``: automatic retries of a retryable
     fault; ``validate=False`` skips the parameter schema (scripts that are not scenes, e.g. test faults);
-    ``timeouts``: {run name: seconds} overriding ``timeout`` for those runs."""
+    ``timeouts``: {run name: seconds} overriding ``timeout`` for those runs; ``archive_to``: an archive directory
+    (seeddem/runs/archive.py) the study's done runs are packed into as each one finishes, so a session that ends
+    mid-study keeps them in the working tree."""
     study_dir = Path(study_dir)
     threads = threads or _env_int("THREADS", 1)
     runner, scheduler = _resolve_runner(runner, scheduler, client)
@@ -282,6 +284,8 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
             from seeddem.runs.batch import run_batch
             for r, rr in run_batch(cat, owner, todo, study_dir, jobs, threads, timeout, prog):
                 out[r.name] = rr
+                if archive_to and rr.status == "done":
+                    _pack_into(archive_to, study_dir, cat.path, log)
         elif todo:
             def one(r):
                 if (study_dir / DRAIN).exists():
@@ -296,6 +300,8 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
                 for fut in as_completed(futures):
                     name, rr = fut.result()
                     out[name] = rr
+                    if archive_to and rr.status == "done":
+                        _pack_into(archive_to, study_dir, cat.path, log)
             except BaseException:
                 # Ctrl-C or an error: runs not started stay queued; the running ones end and are recorded
                 pool.shutdown(wait=True, cancel_futures=True)
@@ -310,6 +316,15 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     if log:
         print(summary_text(study_dir, results), file=log, end="", flush=True)
     return results
+
+
+def _pack_into(archive_to, study_dir, catalogue, log):
+    from seeddem.runs.archive import pack      # archive reads the catalogue this module writes
+    try:
+        pack([study_dir], archive_to, catalogue=catalogue, log=None)
+    except OSError as e:                       # the run itself is recorded; the next finished run packs it again
+        if log:
+            print(f"study {study_dir}: could not pack into {archive_to}: {e}", file=log, flush=True)
 
 
 def done_results(script, runs, study_dir, catalogue=None, validate=True, register=True):
