@@ -227,7 +227,6 @@ def test_a_study_packs_each_finished_run_into_its_archive_at_once(tmp_path):
     assert packed == {"d1", "drain"}, packed
     db = tmp_path / "elsewhere.sqlite"
     assert len(archive.restore([arch], db, dest=tmp_path / "restored", log=None)["restored"]) == 1
-    (study / "DRAIN").unlink()
     again = run_study(SCENE, runs[:1], tmp_path / "study2", jobs=1, timeout=180, catalogue=db, validate=False,
                       log=None)
     assert again["d1"].result["e_rebound_mean"] == res["d1"].result["e_rebound_mean"]

@@ -284,8 +284,7 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
             from seeddem.runs.batch import run_batch
             for r, rr in run_batch(cat, owner, todo, study_dir, jobs, threads, timeout, prog):
                 out[r.name] = rr
-                if archive_to and rr.status == "done":
-                    _pack_into(archive_to, study_dir, cat.path, log)
+                _pack_if_done(archive_to, rr, study_dir, cat.path, log)
         elif todo:
             def one(r):
                 if (study_dir / DRAIN).exists():
@@ -300,8 +299,7 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
                 for fut in as_completed(futures):
                     name, rr = fut.result()
                     out[name] = rr
-                    if archive_to and rr.status == "done":
-                        _pack_into(archive_to, study_dir, cat.path, log)
+                    _pack_if_done(archive_to, rr, study_dir, cat.path, log)
             except BaseException:
                 # Ctrl-C or an error: runs not started stay queued; the running ones end and are recorded
                 pool.shutdown(wait=True, cancel_futures=True)
@@ -318,7 +316,9 @@ def run_study(script, runs, study_dir, jobs=1, threads=None, timeout=None, log=s
     return results
 
 
-def _pack_into(archive_to, study_dir, catalogue, log):
+def _pack_if_done(archive_to, rr, study_dir, catalogue, log):
+    if not archive_to or rr.status != "done":
+        return
     from seeddem.runs.archive import pack      # archive reads the catalogue this module writes
     try:
         pack([study_dir], archive_to, catalogue=catalogue, log=None)
